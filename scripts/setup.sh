@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# One-shot setup: system library for Open3D, a .venv with pinned deps, atap in editable mode.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PYTHON="${PYTHON:-python3}"
+
+if ! ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0"; then
+  if [ "$(id -u)" = "0" ]; then
+    echo "[setup] installing libusb-1.0-0 (needed by Open3D)"
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null
+  else
+    echo "[setup] Open3D needs the system library libusb-1.0-0. Run:" >&2
+    echo "    sudo apt-get update && sudo apt-get install -y libusb-1.0-0" >&2
+    exit 1
+  fi
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  echo "[setup] creating .venv"
+  "$PYTHON" -m venv .venv
+fi
+STAMP=.venv/.atap-installed
+if [ ! -f "$STAMP" ] || [ requirements.lock -nt "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ]; then
+  echo "[setup] installing pinned dependencies (requirements.lock)"
+  .venv/bin/python -m pip install -q --upgrade pip
+  .venv/bin/python -m pip install -q -r requirements.lock
+  .venv/bin/python -m pip install -q --no-deps -e .
+  touch "$STAMP"
+fi

@@ -1,0 +1,3 @@
+from atap.cli import main
+
+raise SystemExit(main())

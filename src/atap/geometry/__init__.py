@@ -1,0 +1,1 @@
+"""Pure numpy geometry kernels: transforms, camera projection, sampling, ray casting."""

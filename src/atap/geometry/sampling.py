@@ -1,0 +1,37 @@
+"""Point sampling kernels."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def fibonacci_sphere(n: int) -> np.ndarray:
+    """(n, 3) unit vectors spread evenly over the sphere (golden-angle spiral), z from +1 to -1."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def fibonacci_hemisphere(n: int, min_elevation_rad: float = 0.0) -> np.ndarray:
+    """(n, 3) unit vectors spread evenly over the cap with elevation >= min_elevation_rad (z up)."""
+    zmin = np.sin(min_elevation_rad)
+    i = np.arange(n) + 0.5
+    z = 1.0 - (1.0 - zmin) * i / n
+    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Keep one point per voxel of edge ``voxel`` (the first seen, deterministic).
+
+    points: (N, 3). extra: arrays of length N carried along. Returns (points', *extra').
+    """
+    if len(points) == 0:
+        return (points, *extra)
+    keys = np.floor(points / voxel).astype(np.int64)
+    _, idx = np.unique(keys, axis=0, return_index=True)
+    idx = np.sort(idx)
+    return (points[idx], *(e[idx] for e in extra))

@@ -1,0 +1,78 @@
+"""Rigid and similarity transforms as 4x4 arrays named ``T_<to>_<from>``.
+
+``p_to = T_to_from @ p_from``; quaternions are xyzw (scipy, PyBullet) and converted only here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def make_T(R: np.ndarray | None = None, t: np.ndarray | None = None) -> np.ndarray:
+    """Build a (4, 4) transform from rotation R (3, 3) and translation t (3,)."""
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    if t is not None:
+        T[:3, 3] = t
+    return T
+
+
+def invert(T: np.ndarray) -> np.ndarray:
+    """Inverse of a rigid (4, 4) transform."""
+    R, t = T[:3, :3], T[:3, 3]
+    return make_T(R.T, -R.T @ t)
+
+
+def apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply a (4, 4) transform to (N, 3) points; returns a new (N, 3) array."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def apply_rotation(T: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Rotate (N, 3) direction vectors by the rotation part of T."""
+    return np.asarray(vectors, dtype=float).reshape(-1, 3) @ T[:3, :3].T
+
+
+def similarity(R: np.ndarray, t: np.ndarray, scale: float) -> np.ndarray:
+    """(4, 4) similarity transform p -> R (scale p) + t (Eq. 2 of the paper: T_reg(alpha p))."""
+    return make_T(R * scale, t)
+
+
+def T_from_pos_quat_xyzw(pos, quat_xyzw) -> np.ndarray:
+    """(4, 4) transform from position (3,) and quaternion (4,) in xyzw order."""
+    return make_T(Rotation.from_quat(np.asarray(quat_xyzw, dtype=float)).as_matrix(), np.asarray(pos, float))
+
+
+def pos_quat_xyzw_from_T(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position (3,) and xyzw quaternion (4,) of a rigid (4, 4) transform."""
+    return T[:3, 3].copy(), Rotation.from_matrix(T[:3, :3]).as_quat()
+
+
+def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """Geodesic angle in radians between two rotations (3, 3)."""
+    c = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0)) -> np.ndarray:
+    """Camera pose T_base_cam (OpenCV axes: x right, y down, z forward) at ``eye`` looking at ``target``.
+
+    ``up`` is the world direction that should appear upward in the image; when the viewing
+    direction is parallel to it, the base x axis is used instead.
+    """
+    eye = np.asarray(eye, float)
+    z = np.asarray(target, float) - eye
+    n = np.linalg.norm(z)
+    if n < 1e-9:
+        raise ValueError("look_at: eye and target coincide")
+    z /= n
+    up = np.asarray(up, float)
+    if abs(np.dot(z, up) / np.linalg.norm(up)) > 0.999:
+        up = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(z, -up)  # image "down" (y) is opposite to world up
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return make_T(np.stack([x, y, z], axis=1), eye)
