@@ -52,6 +52,8 @@ class Completion:
 
     points: (N, 3) uniform surface samples; normals: (N, 3); part_labels: (N,) int index into
     part_names; params: the generative parameters that produced it (JSON-able).
+    mesh_vertices (V, 3) / mesh_faces (F, 3): the completed surface mesh (canonical frame), used
+    for ray casting self-occlusion under a hypothesis.
     """
 
     points: np.ndarray
@@ -59,6 +61,8 @@ class Completion:
     part_labels: np.ndarray
     part_names: tuple[str, ...]
     category: str
+    mesh_vertices: np.ndarray
+    mesh_faces: np.ndarray
     params: dict = field(default_factory=dict)
 
 
@@ -68,7 +72,9 @@ class Hypothesis:
 
     T_reg: (4, 4) rigid; alpha: scale; F: inlier ratio; G: ghost ratio; R: RMSE (m);
     rho: reliability (Eq. 3). affordance_points: (M, 3) A_t^(k) in the base frame;
-    points: (N, 3) the whole registered completion in the base frame.
+    points: (N, 3) the whole registered completion in the base frame; completion: the canonical
+    completion it registers (mesh for self-occlusion: ``transform(completion.mesh_vertices)``).
+    merged: how many raw hypotheses with the same affordance placement were merged into this one.
     """
 
     T_reg: np.ndarray
@@ -79,6 +85,8 @@ class Hypothesis:
     rho: float
     points: np.ndarray
     affordance_points: np.ndarray
+    completion: Completion | None = None
+    merged: int = 1
 
     def transform(self, points_canonical: np.ndarray) -> np.ndarray:
         """Map canonical (N, 3) points into the base frame: T_reg (alpha p)."""
