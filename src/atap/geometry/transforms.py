@@ -60,8 +60,9 @@ def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0)) -> np.ndarray:
     """Camera pose T_base_cam (OpenCV axes: x right, y down, z forward) at ``eye`` looking at ``target``.
 
-    ``up`` is the world direction that should appear upward in the image; when the viewing
-    direction is parallel to it, the base x axis is used instead.
+    ``up`` is the world direction that should appear upward in the image (image y = down). When
+    the viewing direction is parallel to it (e.g. looking straight down), base -x (toward the
+    robot) is image-up, so the image's down direction points away from the robot.
     """
     eye = np.asarray(eye, float)
     z = np.asarray(target, float) - eye
@@ -71,8 +72,8 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0
     z /= n
     up = np.asarray(up, float)
     if abs(np.dot(z, up) / np.linalg.norm(up)) > 0.999:
-        up = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(z, -up)  # image "down" (y) is opposite to world up
+        up = np.array([-1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(z, up)  # right = forward x up, so that down = forward x right is opposite to up
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return make_T(np.stack([x, y, z], axis=1), eye)

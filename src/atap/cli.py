@@ -1,0 +1,134 @@
+"""Command-line interface: ``atap parse | scene | demo | record | plan``.
+
+Each sub-command imports what it needs lazily so ``atap parse`` stays fast.
+Exit codes: 0 success, 2 user error (bad instruction, bad input, bad config).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from atap.errors import AtapError
+
+
+def _seeds(text: str) -> list[int]:
+    """Parse "0-99" or "1,5,7" or "3" into a list of ints."""
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if "-" in part:
+            a, b = part.split("-", 1)
+            out.extend(range(int(a), int(b) + 1))
+        elif part:
+            out.append(int(part))
+    if not out:
+        raise argparse.ArgumentTypeError(f"no seeds in {text!r}; use e.g. 0-99 or 1,5,7")
+    return out
+
+
+def cmd_parse(args: argparse.Namespace) -> int:
+    from atap.perception.task import make_task_parser
+
+    spec = make_task_parser(args.parser).parse(args.instruction)
+    print(json.dumps(spec.to_dict()))
+    return 0
+
+
+def cmd_scene_show(args: argparse.Namespace) -> int:
+    from atap.eval.scene_report import save_scene_figure
+    from atap.sim.scenes import sample_scene
+
+    world, scene = sample_scene(args.task, args.seed, objects_file=args.objects)
+    save_scene_figure(world, scene, args.out)
+    print(json.dumps({"out": args.out, **scene.summary()}))
+    return 0
+
+
+def cmd_scene_stats(args: argparse.Namespace) -> int:
+    from atap.eval.scene_report import occlusion_stats
+
+    stats = occlusion_stats(args.task, args.seeds, objects_file=args.objects, progress=not args.quiet)
+    print(stats.format())
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(stats.to_dict(), f, indent=1)
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from atap.eval.demo import run_demo
+
+    result = run_demo(args.task, args.seed, args.out, method=args.method, instruction=args.instruction)
+    return 0 if result is not None else 1
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from atap.episode.recording import record_episode
+
+    path = record_episode(args.task, args.seed, args.out, steps=args.steps)
+    print(json.dumps({"recording": str(path)}))
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from atap.episode.recording import plan_from_recording
+
+    decision = plan_from_recording(args.recording)
+    print(json.dumps(decision.to_dict(), indent=1))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="atap", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("parse", help="map an instruction to a TaskSpec (JSON)")
+    s.add_argument("instruction")
+    s.add_argument("--parser", default="keyword", help="task parser id (keyword | chat)")
+    s.set_defaults(func=cmd_parse)
+
+    scene = sub.add_parser("scene", help="inspect simulated scenes").add_subparsers(dest="scene_cmd", required=True)
+    s = scene.add_parser("show", help="render a seeded scene to a PNG")
+    s.add_argument("--task", default="mug-pour")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--objects", default=None, help="YAML user-object spec")
+    s.add_argument("--out", default="scene.png")
+    s.set_defaults(func=cmd_scene_show)
+    s = scene.add_parser("stats", help="o_aff histogram and bin counts over seeds")
+    s.add_argument("--task", default="mug-pour")
+    s.add_argument("--seeds", type=_seeds, default=_seeds("0-99"))
+    s.add_argument("--objects", default=None)
+    s.add_argument("--json", default=None, help="also write the stats as JSON here")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_scene_stats)
+
+    s = sub.add_parser("demo", help="run one episode and write a PNG report")
+    s.add_argument("--task", default="mug-pour")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--method", default="atap")
+    s.add_argument("--instruction", default=None, help="default: the task's canonical instruction")
+    s.add_argument("--out", default="out/demo")
+    s.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("record", help="write a recorded episode (frames + poses) from the simulator")
+    s.add_argument("--task", default="mug-pour")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--steps", type=int, default=1, help="number of frames to record (ATAP views)")
+    s.add_argument("out")
+    s.set_defaults(func=cmd_record)
+
+    s = sub.add_parser("plan", help="run the planner over a recording and print the next decision")
+    s.add_argument("recording")
+    s.set_defaults(func=cmd_plan)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except AtapError as e:
+        print(f"error: {type(e).__name__}: {e}", file=sys.stderr)
+        return 2

@@ -1,0 +1,101 @@
+"""ATAPConfig: every stage's config in one JSON-able object, with ``section.field=value`` overrides."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field, fields, replace
+
+import yaml
+
+from atap.errors import ConfigError
+from atap.grasping.config import AntipodalConfig, RankingConfig
+from atap.perception.config import PerceptionConfig
+from atap.planning.config import PlannerConfig
+
+
+@dataclass(frozen=True)
+class ATAPConfig:
+    """Configuration of an ATAP session (and of each benchmark method built on it)."""
+
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    """Target cloud, shape prior, registration (K, λ_G, λ_R), affordance (γ)."""
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    """NBV candidates, verification ε_d, score weights, termination τ_r, τ_H, T."""
+    antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
+    """Default grasp generator (antipodal sampler)."""
+    ranking: RankingConfig = field(default_factory=RankingConfig)
+    """Q(g) weights λ1..λ3 and σ_c, σ_n."""
+    task_parser: str = "keyword"
+    """Task parser id: "keyword" (offline knowledge base) or "chat" (OpenAI-compatible endpoint)."""
+    mask_provider: str = "sim"
+    """Mask provider id: "sim" (simulator segmentation) or "geometric" (plane + clustering, real data)."""
+    grasp_generator: str = "antipodal"
+    """Grasp generator id."""
+    scene_crop: float = 0.35
+    """Scene points farther than this (m) from the target centroid are ignored for grasp collisions."""
+    seed: int = 0
+    """Seed of the session's numpy Generator (grasp sampling)."""
+
+    _SECTIONS = {"perception": PerceptionConfig, "planner": PlannerConfig,
+                 "antipodal": AntipodalConfig, "ranking": RankingConfig}
+
+    def to_dict(self) -> dict:
+        d = {name: getattr(self, name).to_dict() for name in self._SECTIONS}
+        d.update({f.name: getattr(self, f.name) for f in fields(self) if f.name not in self._SECTIONS})
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ATAPConfig":
+        d = dict(d or {})
+        unknown = set(d) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ConfigError(f"unknown config sections {sorted(unknown)}; known: {sorted(f.name for f in fields(cls))}")
+        kw = {}
+        for name, sub in cls._SECTIONS.items():
+            if name in d:
+                kw[name] = sub.from_dict(d.pop(name))
+        return cls(**kw, **d)
+
+    def hash(self) -> str:
+        """Short stable hash of the effective config (part of a benchmark row's key)."""
+        return hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True, default=str).encode()).hexdigest()[:10]
+
+    def with_overrides(self, overrides: list[str] | None) -> "ATAPConfig":
+        """Apply ``section.field=value`` (or ``field=value``) overrides; values are parsed as YAML."""
+        d = self.to_dict()
+        for item in overrides or []:
+            if "=" not in item:
+                raise ConfigError(f"override {item!r} must look like section.field=value, e.g. planner.T=3")
+            key, raw = item.split("=", 1)
+            value = yaml.safe_load(raw)
+            *path, last = key.strip().split(".")
+            node = d
+            for p in path:
+                if not isinstance(node, dict) or p not in node:
+                    raise ConfigError(f"override {item!r}: unknown section {p!r}; known: {sorted(d)}")
+                node = node[p]
+            if not isinstance(node, dict) or last not in node:
+                known = sorted(node) if isinstance(node, dict) else []
+                raise ConfigError(f"override {item!r}: unknown field {last!r}; known: {known}")
+            node[last] = value
+        return ATAPConfig.from_dict(d)
+
+    def replace(self, **kw) -> "ATAPConfig":
+        return replace(self, **kw)
+
+
+def load_config(path: str | None, overrides: list[str] | None = None) -> ATAPConfig:
+    """ATAPConfig from a YAML file (any subset of sections) plus overrides."""
+    base = ATAPConfig()
+    if path:
+        try:
+            with open(path) as f:
+                data = yaml.safe_load(f) or {}
+        except OSError as e:
+            raise ConfigError(f"cannot read config file {path!r}: {e}") from e
+        if not isinstance(data, dict):
+            raise ConfigError(f"config file {path!r} must hold a mapping of sections, got {type(data).__name__}")
+        base = ATAPConfig.from_dict({**base.to_dict(), **{k: {**base.to_dict().get(k, {}), **v}
+                                                          if isinstance(v, dict) else v for k, v in data.items()}})
+    return base.with_overrides(overrides)

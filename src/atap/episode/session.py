@@ -1,0 +1,249 @@
+"""The public, simulator-independent ATAP API (paper Sec. IV): observe → imagine → verify → plan → grasp.
+
+    session = ATAP(config, robot=my_checker).start("pour some water", obs0)
+    decision = session.step()            # NextView(T_base_cam, scores) or GraspDecision(...)
+    while isinstance(decision, NextView):
+        move the camera; decision = session.step(new_obs)
+
+``session.trace`` holds one record per step: hypotheses (T, α, ρ, w), H_t, r_t, the chosen view
+and its score terms, the number of feasible candidates, stage timings, and every fallback.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Protocol
+
+import numpy as np
+
+from atap.episode.config import ATAPConfig
+from atap.episode.decisions import GraspDecision, NextView
+from atap.errors import AtapError, EmptyMaskError, PerceptionError
+from atap.geometry.camera import backproject
+from atap.geometry.sampling import voxel_downsample
+from atap.geometry.transforms import apply
+from atap.grasping.ranking import rank_grasps_with_info
+from atap.grasping.types import make_grasp_generator
+from atap.observation import Observation
+from atap.perception.masks import make_mask_provider
+from atap.perception.pipeline import PerceptionPipeline
+from atap.perception.task import make_task_parser
+from atap.perception.types import TaskSpec
+from atap.planning.nbv import ViewPlanner
+from atap.robot import ReachabilityChecker, ReachResult
+
+
+class GraspChecker(Protocol):
+    """Robot-side check of a grasp: IK of the hand at the grasp and its pre-grasp, collisions."""
+
+    def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult: ...
+
+
+class AnyPose:
+    """Reachability checker that accepts every pose (no robot model). Recorded in the trace."""
+
+    name = "any-pose"
+
+    def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
+        return ReachResult(True, "ok")
+
+    def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
+        return ReachResult(True, "ok")
+
+
+@dataclass
+class StepRecord:
+    """One planning step of the trace (JSON-able via to_dict)."""
+
+    t: int
+    n_frames: int
+    hypotheses: list[dict]
+    H_t: float
+    r_t: float | None
+    decision: str
+    termination: str | None = None
+    view: dict | None = None
+    n_candidates: int = 0
+    n_feasible: int = 0
+    timings: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _hypothesis_summary(h, w: float) -> dict:
+    return {"T_reg": np.round(h.T_reg, 5).tolist(), "alpha": round(float(h.alpha), 5), "F": round(float(h.F), 4),
+            "G": round(float(h.G), 4), "R": round(float(h.R), 5), "rho": round(float(h.rho), 5),
+            "w": round(float(w), 5), "merged": int(h.merged), "n_affordance": int(len(h.affordance_points)),
+            "affordance_centroid": (np.round(h.affordance_points.mean(axis=0), 4).tolist()
+                                    if len(h.affordance_points) else None)}
+
+
+class Session:
+    """One episode of the ATAP loop for a parsed task. Create it with :meth:`ATAP.start`."""
+
+    def __init__(self, config: ATAPConfig, task: TaskSpec, robot, view_policy=None):
+        self.config = config
+        self.task = task
+        self.robot = robot
+        self.rng = np.random.default_rng(config.seed)
+        self.masks = make_mask_provider(config.mask_provider)
+        self.perception = PerceptionPipeline(config.perception)
+        self.view_policy = view_policy if view_policy is not None else ViewPlanner(config.planner)
+        self.grasp_generator = make_grasp_generator(config.grasp_generator, **config.antipodal.to_dict())
+        self.frames: list[Observation] = []
+        self.target_masks: list[np.ndarray] = []
+        self.other_masks: list[list[np.ndarray]] = []
+        self.t = 0
+        self.trace: list[StepRecord] = []
+        self.notes: list[str] = []
+        self.state = None
+        self.last_plan = None
+        self.done = False
+        if isinstance(robot, AnyPose):
+            self.notes.append("no robot model given: every view and grasp is assumed reachable")
+
+    # ------------------------------------------------------------------ observations
+    def add_observation(self, obs: Observation) -> None:
+        """Validate a frame, segment it and keep it (frames accumulate over the episode)."""
+        obs.validate()
+        m = self.masks.masks(obs, self.task)
+        self.frames.append(obs)
+        self.target_masks.append(np.asarray(m.target, bool))
+        self.other_masks.append([np.asarray(o, bool) for o in m.others])
+
+    # ------------------------------------------------------------------ the loop
+    def step(self, obs: Observation | None = None) -> NextView | GraspDecision:
+        """Ingest ``obs`` (if given), re-run perception, and decide: next view or grasp."""
+        if self.done:
+            raise AtapError("this session already returned its grasp; start a new one with ATAP.start")
+        if obs is not None:
+            self.add_observation(obs)
+        if not self.frames:
+            raise AtapError("no observation yet: pass one to ATAP.start or session.step(obs)")
+        notes: list[str] = []
+        t0 = time.perf_counter()
+        try:
+            self.state = self.perception.update(self.frames, self.target_masks, self.other_masks, self.task)
+        except (EmptyMaskError, PerceptionError) as e:
+            if self.state is None:
+                raise
+            notes.append(f"perception update failed on frame {len(self.frames) - 1} ({type(e).__name__}: {e}); "
+                         "kept the previous state")
+        state = self.state
+        notes.extend(getattr(state, "notes", []) or [])
+        timings = {"perception_update": time.perf_counter() - t0, **dict(state.timings)}
+        plan = self.view_policy.plan(state.hypotheses, state.weights, self.frames, state.boxes,
+                                     state.target_centroid, self.robot, self.t)
+        self.last_plan = plan
+        timings.update(plan.timings)
+        hyps = [_hypothesis_summary(h, w) for h, w in zip(state.hypotheses, state.weights)]
+        rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=hyps, H_t=float(plan.H_t),
+                         r_t=float(plan.r_t), decision="", n_candidates=plan.n_candidates,
+                         n_feasible=plan.n_feasible, timings=timings, notes=notes)
+        if not plan.terminate:
+            scores = plan.chosen_scores()
+            scores.update(n_candidates=plan.n_candidates, n_feasible=plan.n_feasible)
+            rec.decision, rec.view = "view", {"T_base_cam": np.round(plan.next_view, 6).tolist(), **scores}
+            self.trace.append(rec)
+            self.t += 1
+            return NextView(np.asarray(plan.next_view), scores, step=self.t)
+        rec.decision, rec.termination = "grasp", plan.reason
+        if plan.message:
+            notes.append(plan.message)
+        decision = self._select_grasp(plan, rec)
+        self.trace.append(rec)
+        self.done = True
+        return decision
+
+    def force_grasp(self, reason: str = "forced") -> GraspDecision:
+        """Stop the view loop now (e.g. the chosen view could not be reached) and select the grasp
+        from the latest perception state and verification partition."""
+        if self.last_plan is None:
+            raise AtapError("force_grasp needs one step() first")
+        rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=[], H_t=float(self.last_plan.H_t),
+                         r_t=float(self.last_plan.r_t), decision="grasp", termination=reason,
+                         notes=[f"view loop stopped early: {reason}"])
+        self.last_plan.reason = reason
+        decision = self._select_grasp(self.last_plan, rec)
+        self.trace.append(rec)
+        self.done = True
+        return decision
+
+    # ------------------------------------------------------------------ grasping
+    def scene_points(self) -> np.ndarray:
+        """(M, 3) observed non-target points (clutter + table) near the target, for grasp collisions."""
+        c = self.state.target_centroid
+        pts = []
+        for obs, tm in zip(self.frames, self.target_masks):
+            p, _ = backproject(obs.depth, obs.K, ~tm)
+            p = apply(obs.T_base_cam, p)
+            pts.append(p[np.linalg.norm(p - c, axis=1) < self.config.scene_crop])
+        allp = np.concatenate(pts) if pts else np.zeros((0, 3))
+        return voxel_downsample(allp, 0.004)[0]
+
+    def _affordance_for_grasp(self, plan, rec: StepRecord) -> tuple[np.ndarray, str]:
+        hyps = self.state.hypotheses
+        if not hyps:
+            rec.notes.append("fallback: no hypothesis, grasp ranked by quality only")
+            return np.zeros((0, 3)), "none"
+        k = plan.k_star
+        A = hyps[k].affordance_points
+        S = plan.S[k] if plan.S else np.zeros(len(A), bool)
+        if np.any(S):
+            return A[S], "verified"
+        rec.notes.append("fallback: no verified affordance point; using the best hypothesis' predicted affordance")
+        return A, "best-hypothesis"
+
+    def _select_grasp(self, plan, rec: StepRecord) -> GraspDecision:
+        t0 = time.perf_counter()
+        A_ver, source = self._affordance_for_grasp(plan, rec)
+        state = self.state
+        cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
+        try:
+            cands = self.grasp_generator.generate(state.target_points, self.scene_points(), self.rng,
+                                                  camera_positions=cams, view_ids=state.view_ids)
+        except PerceptionError as e:
+            rec.notes.append(f"grasp generation failed: {e}")
+            return GraspDecision(None, 0.0, 0.0, affordance_source=source, ok=False, reason=f"grasp_generation: {e}",
+                                 step=self.t, termination=plan.reason or "")
+        rec.timings["grasp_generation"] = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        check = getattr(self.robot, "check_grasp_pose", None)
+        widths = {id(c.T_base_grasp): c.width for c in cands}
+        feasible_fn = (lambda T: check(T, widths[id(T)])) if check else None
+        cfg = replace(self.config.ranking, top_k=1,
+                      max_feasibility_checks=self.config.ranking.max_feasibility_checks or 80)
+        ranked, info = rank_grasps_with_info(cands, A_ver, cfg, feasible_fn=feasible_fn)
+        rec.notes.append(f"grasp ranking: {info['n_candidates']} candidates, {info['n_checked']} checked, "
+                         f"infeasible {info['infeasible_reasons']}")
+        rec.timings["grasp_ranking"] = time.perf_counter() - t1
+        if not ranked:
+            reason = "no grasp candidate" if not cands else "no candidate passed IK/collision checks"
+            return GraspDecision(None, 0.0, 0.0, {"n_candidates": len(cands)}, source, ok=False, reason=reason,
+                                 step=self.t, termination=plan.reason or "")
+        best = ranked[0]
+        terms = {k: float(v) for k, v in best.terms.items()}
+        terms.update(n_candidates=len(cands), n_ranked=len(ranked), n_affordance=int(len(A_ver)))
+        return GraspDecision(best.candidate.T_base_grasp, float(best.candidate.width), float(best.Q), terms, source,
+                             step=self.t, termination=plan.reason or "")
+
+
+class ATAP:
+    """Factory of sessions: holds the config, the robot model and the task parser."""
+
+    def __init__(self, config: ATAPConfig | None = None, robot: ReachabilityChecker | None = None, view_policy=None):
+        self.config = config or ATAPConfig()
+        self.robot = robot if robot is not None else AnyPose()
+        self.view_policy = view_policy
+        self.parser = make_task_parser(self.config.task_parser)
+
+    def start(self, instruction: str, obs0: Observation | None = None) -> Session:
+        """Parse the instruction once (paper: one VLM query at episode start) and ingest obs0."""
+        task = self.parser.parse(instruction, None if obs0 is None else obs0.rgb)
+        session = Session(self.config, task, self.robot, self.view_policy)
+        if obs0 is not None:
+            session.add_observation(obs0)
+        return session

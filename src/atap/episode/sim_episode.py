@@ -1,0 +1,158 @@
+"""Run a method on a simulated scene: the closed loop, grasp execution and GT evaluation.
+
+Only this module (and eval) joins the planner with the simulator; ground truth is read here for
+evaluation (GS, FGS, failure stage, affordance visibility), never passed to the planner.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from atap.episode.decisions import GraspDecision, NextView
+from atap.errors import AtapError
+from atap.geometry.transforms import invert
+from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP, ReachResult
+from atap.sim.grasp_exec import execute_grasp
+from atap.sim.gt_visibility import affordance_visibility
+
+FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
+AFFORDANCE_TOL = 0.02   #: predicted affordance centroid within this of the GT affordance = correct (m)
+GRASP_ON_AFF_TOL = 0.015  #: grasp centre within this of the GT affordance = functional selection (m)
+
+
+class SimRobot:
+    """The simulated Panda as the planner's ReachabilityChecker and GraspChecker."""
+
+    name = "sim-panda"
+
+    def __init__(self, world, pregrasp_offset: float = 0.10):
+        self.world = world
+        self.pregrasp_offset = pregrasp_offset
+
+    def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
+        return self.world.check_camera_pose(T_base_cam)
+
+    def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
+        """IK + collision at the grasp (fingers open to width + 1 cm) and at the pre-grasp offset."""
+        T_hand = T_base_grasp @ invert(T_HAND_GRASP)
+        opening = min(width + 0.01, PANDA_MAX_OPENING)
+        res = self.world.solve_hand_pose(T_hand, finger_width=opening, pos_tol=0.005, ang_tol_deg=3.0)
+        if not res.ok:
+            return res
+        pre = T_hand.copy()
+        pre[:3, 3] -= self.pregrasp_offset * T_base_grasp[:3, 2]
+        return self.world.solve_hand_pose(pre, finger_width=opening, pos_tol=0.005, ang_tol_deg=3.0)
+
+
+@dataclass
+class EpisodeResult:
+    """Outcome of one episode (one results row)."""
+
+    task: str
+    seed: int
+    method: str
+    gs: bool
+    fgs: bool
+    steps: int
+    o_aff: float
+    failure_stage: str | None
+    failure_reason: str
+    affordance_visibility: float
+    grasp: dict
+    execution: dict
+    timings: dict
+    trace: list[dict] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self, with_trace: bool = True) -> dict:
+        d = dict(self.__dict__)
+        if not with_trace:
+            d.pop("trace")
+        return d
+
+
+def classify_failure(world, target_id: int, decision: GraspDecision | None, outcome, perception_ok: bool,
+                     predicted_affordance: np.ndarray | None) -> tuple[str | None, str]:
+    """Failure-flow stage (paper Sec. V.D) from GT: where did the first thing go wrong?"""
+    if outcome is not None and outcome.fgs:
+        return None, "ok"
+    if not perception_ok:
+        return "target_localisation", "target not segmented / perception failed"
+    gt = cKDTree(world.affordance_points_world(target_id))
+    if predicted_affordance is None or len(predicted_affordance) == 0:
+        return "affordance_prediction", "no affordance predicted"
+    if gt.query(predicted_affordance.mean(axis=0))[0] > AFFORDANCE_TOL and \
+            np.median(gt.query(predicted_affordance)[0]) > AFFORDANCE_TOL:
+        return "affordance_prediction", "predicted affordance is not on the GT affordance"
+    if decision is None or not decision.ok:
+        return "grasp_selection", decision.reason if decision is not None else "no grasp decision"
+    if gt.query(decision.T_base_grasp[:3, 3])[0] > GRASP_ON_AFF_TOL:
+        return "grasp_selection", "selected grasp is off the GT affordance"
+    return "grasp_execution", outcome.reason if outcome is not None else "not executed"
+
+
+def run_session_in_world(world, scene, method, config, instruction: str | None = None, progress=None):
+    """Drive a method's session in the world until its grasp decision; returns (session, camera_poses, moves_failed)."""
+    from atap.episode.methods import build_method
+
+    session = build_method(method, config, world, scene).start(instruction or scene.task.instruction, world.observe())
+    poses = [world.camera_pose()]
+    decision = session.step()
+    while isinstance(decision, NextView):
+        res = world.move_camera_to(decision.T_base_cam)
+        if not res.ok:
+            session.notes.append(f"view move failed ({res.reason}); stopping the view loop")
+            decision = session.force_grasp("view_unreachable")
+            break
+        poses.append(world.camera_pose())
+        if progress:
+            progress(f"view {decision.step}: ΔH={decision.scores.get('delta_H', 0):.3f} "
+                     f"q̄={decision.scores.get('q_bar', 0):.3f} feasible={decision.scores.get('n_feasible')}")
+        decision = session.step(world.observe())
+    return session, decision, poses
+
+
+def run_episode(world, scene, method: str = "atap", config=None, instruction: str | None = None,
+                progress=None) -> EpisodeResult:
+    """One episode: closed loop with ``method`` from the initial view, then execute its grasp."""
+    from atap.episode.config import ATAPConfig
+
+    config = config or ATAPConfig()
+    t0 = time.perf_counter()
+    target = scene.target_id
+    session, decision, poses, perception_ok, notes = None, None, [], True, []
+    try:
+        session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress)
+    except AtapError as e:
+        perception_ok = False
+        notes.append(f"{type(e).__name__}: {e}")
+        poses = poses or [world.camera_pose()]
+    loop_time = time.perf_counter() - t0
+    vis = affordance_visibility(world, target, poses)
+    predicted = None
+    if session is not None and session.state is not None and session.state.hypotheses:
+        plan = session.last_plan
+        predicted = session.state.hypotheses[plan.k_star if plan is not None else 0].affordance_points
+    outcome = None
+    t1 = time.perf_counter()
+    if isinstance(decision, GraspDecision) and decision.ok:
+        outcome = execute_grasp(world, decision.T_base_grasp, decision.width, target)
+    exec_time = time.perf_counter() - t1
+    stage, reason = classify_failure(world, target, decision, outcome, perception_ok, predicted)
+    timings: dict = {"loop": loop_time, "execution": exec_time, "total": time.perf_counter() - t0}
+    trace = [r.to_dict() for r in session.trace] if session is not None else []
+    for rec in trace:
+        for k, v in rec["timings"].items():
+            timings[f"stage.{k}"] = timings.get(f"stage.{k}", 0.0) + float(v)
+    if session is not None:
+        notes = session.notes + notes
+    return EpisodeResult(
+        task=scene.task.task_id, seed=scene.seed, method=method, gs=bool(outcome.gs) if outcome else False,
+        fgs=bool(outcome.fgs) if outcome else False, steps=len(poses) - 1, o_aff=float(scene.o_aff),
+        failure_stage=stage, failure_reason=reason, affordance_visibility=vis,
+        grasp=decision.to_dict() if decision is not None else {}, execution=outcome.to_dict() if outcome else {},
+        timings=timings, trace=trace, notes=notes)

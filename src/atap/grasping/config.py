@@ -1,0 +1,200 @@
+"""Configuration of the grasping stage: the antipodal generator and the Q(g) ranking (Sec. IV.D).
+
+Both dataclasses are JSON-able (``to_dict`` / ``from_dict``) so a results row can say exactly
+which settings produced a grasp. Invalid values raise :class:`atap.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+from atap.errors import ConfigError
+from atap.robot import PANDA_MAX_OPENING
+
+
+def _positive(name: str, value, allow_zero: bool = False) -> None:
+    ok = isinstance(value, (int, float)) and math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ConfigError(f"{name}={value!r}: must be a finite number {bound}")
+
+
+def _int_at_least(name: str, value, low: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise ConfigError(f"{name}={value!r}: must be an int >= {low}")
+
+
+def _from_dict(cls, d: dict):
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(d) - names)
+    if unknown:
+        raise ConfigError(f"{cls.__name__}: unknown field(s) {unknown}; known fields: {sorted(names)}")
+    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+    return cls(**kw)
+
+
+@dataclass(frozen=True)
+class AntipodalConfig:
+    """Settings of :class:`atap.grasping.antipodal.AntipodalGraspGenerator` (the offline stand-in
+    for AnyGrasp, whose score s_AG it replaces with the documented quality ``s``)."""
+
+    voxel_size: float = 0.003
+    """Target cloud downsampling voxel edge (m) before normals and pair search; 0 disables."""
+    normal_radii: tuple[float, ...] = (0.006, 0.01)
+    """Open3D ``KDTreeSearchParamHybrid`` radii (m) for PCA normals; with several, each point keeps the
+    scale of lowest surface variation (small for thin tubes such as handles, large for two-sheet walls)."""
+    normal_max_nn: int = 30
+    """Open3D ``KDTreeSearchParamHybrid`` max neighbours for PCA normals."""
+    n_contacts: int = 1000
+    """Number of first contacts p1 sampled from the (downsampled) target cloud (rng, no replacement)."""
+    friction_coef: float = 0.5
+    """Coulomb friction coefficient mu; both normals must lie within atan(mu) of the contact line."""
+    closing_axis: str = "bisector"
+    """Closing line from p1: "normal" (along -n1) or "bisector" (of -n1 and the opposite normal)."""
+    min_contact_distance: float = 0.002
+    """Smallest |p1 - p2| (m): hits closer than this along -n1 are p1's own surface patch."""
+    width_margin: float = 0.01
+    """Opening added to |p1 - p2| (m): width = |p1 - p2| + margin (margin/2 clearance per finger)."""
+    max_opening: float = PANDA_MAX_OPENING
+    """Largest finger opening (m); contact pairs need |p1 - p2| <= max_opening - width_margin."""
+    cast_radius: float = 0.004
+    """Radius (m) of the line neighbourhood around the ray p1 - t n1 that counts as a hit (>= voxel_size)."""
+    approach_step_deg: float = 30.0
+    """Step (deg) of the approach rotation about the closing axis y."""
+    max_approach_angle_deg: float = 90.0
+    """Largest deviation (deg) of the approach z from the preferred approach projected onto the plane ⊥ y."""
+    preferred_approach: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    """Preferred approach direction z in the base frame (default straight down: from above)."""
+    camera_approach_weight: float = 0.5
+    """Weight of the direction from the nearest given camera to the grasp centre, blended into the preference."""
+    grasp_depths: tuple[float, ...] = (0.0,)
+    """Contact-midpoint positions along +z of the grasp frame (m) to try: 0 = midpoint at the frame origin
+    (between the fingertip pads); -0.01 = 1 cm deeper toward the palm. Origin = midpoint - depth * z."""
+    max_grasps_per_pair: int = 2
+    """Collision-free approaches kept per contact pair (most preferred first)."""
+    table_height: float = 0.0
+    """Height (m) of the support plane in the base frame (the table top is z = 0 in atap scenes)."""
+    table_margin: float = 0.005
+    """Clearance (m) every hand-box corner must keep above the table plane."""
+    table_point_tolerance: float = 0.005
+    """Scene points below table_height + this (m) are the table itself: handled by the plane test and
+    dropped from the point collision test."""
+    collision_padding: float = 0.002
+    """Inflation (m) of the finger and palm boxes in the point collision test."""
+    approach_clearance: float = 0.05
+    """Pre-grasp retreat (m): the palm box is extended this far back along -z (swept approach volume)."""
+    collision_voxel_size: float = 0.004
+    """Scene cloud downsampling voxel (m) for the collision test; 0 disables."""
+    scene_crop_radius: float = 0.3
+    """Scene points farther (m, per axis) than this from the target's bounding box are ignored."""
+    min_support_points: int = 3
+    """Fewest target points between the fingers (closing region) for a grasp to be kept."""
+    support_points_ref: int = 20
+    """Target points between the fingers at which the support term saturates at 1."""
+    width_headroom_ref: float = 0.02
+    """Opening headroom (m) max_opening - width at which the width term saturates at 1."""
+    quality_weights: tuple[float, float, float] = (0.6, 0.25, 0.15)
+    """Weights (friction, support, width) of the quality s; non-negative, summing to 1."""
+    min_target_points: int = 30
+    """Fewer valid target points than this raise PerceptionError (observe more of the target)."""
+    max_grasps: int | None = None
+    """Keep at most this many grasps (highest s first); None keeps all. Truncation can drop grasps on
+    thin parts (e.g. handles) that win only after affordance ranking, so leave None for TOG."""
+    chunk_elements: int = 2_000_000
+    """Memory knob: largest (grasps x points) block evaluated at once."""
+
+    def __post_init__(self) -> None:
+        for name in ("friction_coef", "min_contact_distance", "max_opening", "cast_radius",
+                     "approach_step_deg", "width_headroom_ref", "scene_crop_radius"):
+            _positive(name, getattr(self, name))
+        for name in ("voxel_size", "width_margin", "max_approach_angle_deg", "camera_approach_weight",
+                     "table_margin", "table_point_tolerance", "collision_padding", "approach_clearance",
+                     "collision_voxel_size"):
+            _positive(name, getattr(self, name), allow_zero=True)
+        radii = tuple(self.normal_radii) if isinstance(self.normal_radii, (tuple, list)) else (self.normal_radii,)
+        if len(radii) == 0:
+            raise ConfigError("normal_radii: give at least one radius (m), e.g. (0.006, 0.01)")
+        for r in radii:
+            _positive("normal_radii[i]", r)
+        if not (isinstance(self.table_height, (int, float)) and math.isfinite(self.table_height)):
+            raise ConfigError(f"table_height={self.table_height!r}: must be a finite number (m)")
+        if self.max_opening > PANDA_MAX_OPENING + 1e-9:
+            raise ConfigError(f"max_opening={self.max_opening}: exceeds the Panda hand's {PANDA_MAX_OPENING} m")
+        if self.max_opening - self.width_margin <= self.min_contact_distance:
+            raise ConfigError(
+                f"max_opening - width_margin = {self.max_opening - self.width_margin:.4f} m leaves no room above "
+                f"min_contact_distance={self.min_contact_distance}; lower width_margin")
+        if self.max_approach_angle_deg > 180.0:
+            raise ConfigError(f"max_approach_angle_deg={self.max_approach_angle_deg}: must be <= 180")
+        if self.closing_axis not in ("normal", "bisector"):
+            raise ConfigError(f"closing_axis={self.closing_axis!r}: choose 'normal' or 'bisector'")
+        _int_at_least("normal_max_nn", self.normal_max_nn, 3)
+        _int_at_least("n_contacts", self.n_contacts, 1)
+        _int_at_least("max_grasps_per_pair", self.max_grasps_per_pair, 1)
+        _int_at_least("min_support_points", self.min_support_points, 0)
+        _int_at_least("support_points_ref", self.support_points_ref, 1)
+        _int_at_least("min_target_points", self.min_target_points, 2)
+        _int_at_least("chunk_elements", self.chunk_elements, 1000)
+        if self.max_grasps is not None:
+            _int_at_least("max_grasps", self.max_grasps, 1)
+        pa = tuple(self.preferred_approach)
+        if len(pa) != 3 or not all(math.isfinite(float(v)) for v in pa) or math.hypot(*pa) < 1e-9:
+            raise ConfigError(f"preferred_approach={self.preferred_approach!r}: must be a non-zero 3-vector")
+        if len(self.grasp_depths) == 0 or not all(math.isfinite(float(d)) for d in self.grasp_depths):
+            raise ConfigError(f"grasp_depths={self.grasp_depths!r}: must be a non-empty tuple of finite numbers (m)")
+        w = tuple(self.quality_weights)
+        if len(w) != 3 or any((not math.isfinite(float(v))) or v < 0 for v in w) or abs(sum(w) - 1.0) > 1e-6:
+            raise ConfigError(f"quality_weights={self.quality_weights!r}: need 3 non-negative weights summing to 1")
+
+    @property
+    def max_contact_distance(self) -> float:
+        """Largest |p1 - p2| (m) a pair may have: max_opening - width_margin."""
+        return self.max_opening - self.width_margin
+
+    def to_dict(self) -> dict:
+        """JSON-able dict of every field."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "AntipodalConfig":
+        """Build from a dict; unknown keys raise ConfigError listing the known fields."""
+        return _from_dict(cls, d)
+
+
+@dataclass(frozen=True)
+class RankingConfig:
+    """Settings of the task-oriented ranking Q(g) = λ1 s_AG + λ2 φ_cen + λ3 φ_near (Sec. IV.D)."""
+
+    lambdas: tuple[float, float, float] = (0.6, 0.3, 0.1)
+    """(λ1, λ2, λ3): weights of grasp quality s, centroid term φ_cen and nearest-point term φ_near."""
+    sigma_c: float = 0.05
+    """σ_c (m): distance scale of φ_cen = exp(-d_cen² / 2σ_c²)."""
+    sigma_n: float = 0.01
+    """σ_n (m): distance scale of φ_near = exp(-d_near² / 2σ_n²)."""
+    top_k: int | None = None
+    """Stop once this many feasible grasps are collected (feasible_fn is called lazily in Q order);
+    None ranks and checks all."""
+    max_feasibility_checks: int | None = None
+    """Call feasible_fn on at most this many candidates (highest Q first); None = no limit."""
+
+    def __post_init__(self) -> None:
+        lam = tuple(self.lambdas)
+        if len(lam) != 3 or any((not math.isfinite(float(v))) or v < 0 for v in lam) or sum(lam) <= 0:
+            raise ConfigError(f"lambdas={self.lambdas!r}: need 3 non-negative weights with a positive sum "
+                              "(paper: 0.6, 0.3, 0.1)")
+        _positive("sigma_c", self.sigma_c)
+        _positive("sigma_n", self.sigma_n)
+        if self.top_k is not None:
+            _int_at_least("top_k", self.top_k, 1)
+        if self.max_feasibility_checks is not None:
+            _int_at_least("max_feasibility_checks", self.max_feasibility_checks, 1)
+
+    def to_dict(self) -> dict:
+        """JSON-able dict of every field."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "RankingConfig":
+        """Build from a dict; unknown keys raise ConfigError listing the known fields."""
+        return _from_dict(cls, d)

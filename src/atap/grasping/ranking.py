@@ -1,0 +1,132 @@
+"""Task-oriented grasp ranking Q(g) (paper Sec. IV.D).
+
+    Q(g) = λ1 s_AG(g) + λ2 φ_cen(g) + λ3 φ_near(g)
+    φ_cen(g)  = exp(-d_cen(g)² / 2σ_c²),  d_cen  = |c(g) - mean(A_ver)|
+    φ_near(g) = exp(-d_near(g)² / 2σ_n²), d_near = min_a |c(g) - a|, a ∈ A_ver
+
+The grasp center c(g) is the grasp frame origin ``T_base_grasp[:3, 3]`` (between the fingertip
+pads, :mod:`atap.robot`); for the antipodal generator it is the contact midpoint. s_AG is the
+generator's quality s ∈ [0, 1]. With an empty verified affordance set A_ver both φ terms are 0
+(Q = λ1 s) and every ranked entry says so (``terms["affordance_empty"]``) so the caller can record
+the fallback. Among the candidates that pass ``feasible_fn`` (IK + collision on the robot), the
+first of the returned list is the one to execute.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from atap.grasping.config import RankingConfig
+from atap.grasping.types import GraspCandidate
+from atap.robot import ReachResult
+
+
+def _points(a, name: str) -> np.ndarray:
+    P = np.asarray(a, dtype=float)
+    if P.size == 0:
+        return P.reshape(0, 3)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise ValueError(f"{name} must be (N, 3), got shape {P.shape}")
+    return P
+
+
+def d_cen(centers: np.ndarray, A_ver: np.ndarray) -> np.ndarray:
+    """(G,) distances from grasp centers (G, 3) to the centroid of A_ver (M, 3); inf when M = 0."""
+    C, A = _points(centers, "centers"), _points(A_ver, "A_ver")
+    if len(A) == 0:
+        return np.full(len(C), np.inf)
+    return np.linalg.norm(C - A.mean(axis=0), axis=1)
+
+
+def d_near(centers: np.ndarray, A_ver: np.ndarray) -> np.ndarray:
+    """(G,) distances from grasp centers (G, 3) to the nearest point of A_ver (M, 3) (KD-tree); inf when M = 0."""
+    C, A = _points(centers, "centers"), _points(A_ver, "A_ver")
+    if len(A) == 0 or len(C) == 0:
+        return np.full(len(C), np.inf)
+    d, _ = cKDTree(A).query(C)
+    return np.asarray(d, dtype=float)
+
+
+def phi_cen(centers: np.ndarray, A_ver: np.ndarray, sigma_c: float = 0.05) -> np.ndarray:
+    """φ_cen (G,) = exp(-d_cen² / 2σ_c²); zeros when A_ver is empty."""
+    return np.exp(-d_cen(centers, A_ver) ** 2 / (2.0 * sigma_c ** 2))
+
+
+def phi_near(centers: np.ndarray, A_ver: np.ndarray, sigma_n: float = 0.01) -> np.ndarray:
+    """φ_near (G,) = exp(-d_near² / 2σ_n²); zeros when A_ver is empty."""
+    return np.exp(-d_near(centers, A_ver) ** 2 / (2.0 * sigma_n ** 2))
+
+
+def grasp_score_Q(s, phi_cen_, phi_near_, lambdas: tuple[float, float, float] = (0.6, 0.3, 0.1)) -> np.ndarray:
+    """Q(g) = λ1 s + λ2 φ_cen + λ3 φ_near, elementwise over (G,) arrays (or scalars)."""
+    l1, l2, l3 = lambdas
+    return l1 * np.asarray(s, float) + l2 * np.asarray(phi_cen_, float) + l3 * np.asarray(phi_near_, float)
+
+
+class RankedGrasp(NamedTuple):
+    """One ranked grasp: (candidate, Q, terms). terms: s, phi_cen, phi_near, d_cen, d_near (m, None when
+    A_ver is empty), affordance_empty, rank_by_Q (0-based before feasibility), feasibility reason."""
+
+    candidate: GraspCandidate
+    Q: float
+    terms: dict[str, Any]
+
+
+FeasibleFn = Callable[[np.ndarray], "bool | ReachResult"]
+
+
+def rank_grasps(candidates: list[GraspCandidate], affordance_points: np.ndarray | None,
+                cfg: RankingConfig | None = None, feasible_fn: FeasibleFn | None = None) -> list[RankedGrasp]:
+    """Rank candidates by Q(g) (descending, stable), keeping only those feasible_fn accepts.
+
+    candidates: G grasps; affordance_points: A_ver (M, 3) in the base frame (None/empty → φ = 0).
+    feasible_fn(T_base_grasp (4, 4)) -> bool | ReachResult is called lazily in Q order (at most
+    cfg.max_feasibility_checks calls; stops after cfg.top_k feasible grasps).
+    """
+    return rank_grasps_with_info(candidates, affordance_points, cfg, feasible_fn)[0]
+
+
+def rank_grasps_with_info(candidates: list[GraspCandidate], affordance_points: np.ndarray | None,
+                          cfg: RankingConfig | None = None, feasible_fn: FeasibleFn | None = None
+                          ) -> tuple[list[RankedGrasp], dict[str, Any]]:
+    """:func:`rank_grasps` plus a summary: n_candidates, affordance_empty, n_checked, n_infeasible,
+    infeasible_reasons (reason -> count)."""
+    cfg = cfg if cfg is not None else RankingConfig()
+    A = _points(np.zeros((0, 3)) if affordance_points is None else affordance_points, "affordance_points")
+    A = A[np.all(np.isfinite(A), axis=1)]
+    empty = len(A) == 0
+    info: dict[str, Any] = {"n_candidates": len(candidates), "affordance_empty": empty, "n_checked": 0,
+                            "n_infeasible": 0, "infeasible_reasons": {}}
+    if not candidates:
+        return [], info
+    C = np.stack([c.T_base_grasp[:3, 3] for c in candidates])
+    s = np.array([c.quality for c in candidates], dtype=float)
+    dc, dn = d_cen(C, A), d_near(C, A)
+    pc = np.exp(-dc ** 2 / (2.0 * cfg.sigma_c ** 2))
+    pn = np.exp(-dn ** 2 / (2.0 * cfg.sigma_n ** 2))
+    Q = grasp_score_Q(s, pc, pn, cfg.lambdas)
+    order = np.argsort(-Q, kind="stable")
+    out: list[RankedGrasp] = []
+    for rank, o in enumerate(order):
+        reason = "unchecked"
+        if feasible_fn is not None:
+            if cfg.max_feasibility_checks is not None and info["n_checked"] >= cfg.max_feasibility_checks:
+                break
+            res = feasible_fn(candidates[o].T_base_grasp)
+            info["n_checked"] += 1
+            ok = bool(res.ok) if isinstance(res, ReachResult) else bool(res)
+            reason = (res.reason if isinstance(res, ReachResult) else ("ok" if ok else "infeasible"))
+            if not ok:
+                info["n_infeasible"] += 1
+                info["infeasible_reasons"][reason] = info["infeasible_reasons"].get(reason, 0) + 1
+                continue
+        terms = {"s": float(s[o]), "phi_cen": float(pc[o]), "phi_near": float(pn[o]),
+                 "d_cen": None if empty else float(dc[o]), "d_near": None if empty else float(dn[o]),
+                 "affordance_empty": empty, "rank_by_Q": rank, "feasibility": reason}
+        out.append(RankedGrasp(candidates[o], float(Q[o]), terms))
+        if cfg.top_k is not None and len(out) >= cfg.top_k:
+            break
+    return out, info

@@ -1,0 +1,435 @@
+"""Mask providers (Sec. IV.B): frame I_t + target category O* -> target mask M_t and non-target masks.
+
+The paper uses Grounding DINO + SAM2. Offline substitutes, built by id with
+:func:`make_mask_provider`:
+
+* ``"sim"`` – :class:`SimSegmentationMasks` reads the simulator's segmentation image and the
+  body labels (modelling an open-vocabulary detector that names objects by category).
+* ``"geometric"`` – :class:`GeometricSegmenter` for real data: support-plane removal (RANSAC) and
+  Euclidean clustering (DBSCAN) of the back-projected depth, the target cluster chosen by a
+  pluggable score.
+
+A provider returns an *empty* target mask when the target is not visible in a frame; the
+caller decides what that means (e.g. :class:`atap.errors.EmptyMaskError` when extracting the
+target cloud). Providers may hold per-episode state: call :meth:`MaskProvider.reset` between
+episodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import open3d as o3d
+
+from atap.errors import ConfigError, PerceptionError
+from atap.geometry.camera import backproject
+from atap.geometry.transforms import apply
+from atap.observation import Observation
+from atap.perception.types import SceneMasks, TaskSpec
+
+#: Labels that are scene structure, never a target or an occluder object.
+STRUCTURE_LABELS = ("table", "support", "robot", "plane", "floor", "ground")
+
+
+@runtime_checkable
+class MaskProvider(Protocol):
+    """Target / non-target masks of one frame for ``task.target_category``.
+
+    masks(): SceneMasks with target (H, W) bool (all False when the target is not visible) and
+    one (H, W) bool mask per visible non-target object; the table/support is in neither.
+    reset(): forget per-episode state (target identity); call at episode start.
+    """
+
+    def masks(self, obs: Observation, task: TaskSpec) -> SceneMasks: ...
+
+    def reset(self) -> None: ...
+
+
+# ------------------------------------------------------------------------------------------------
+# Simulator segmentation
+# ------------------------------------------------------------------------------------------------
+
+class SimSegmentationMasks:
+    """Masks from ``obs.sim`` (registry id ``"sim"``): a stand-in for an open-vocabulary detector.
+
+    The target is the body whose label equals ``task.target_category``. With several such bodies,
+    the one covering most pixels in the first frame where any is visible is chosen and then
+    tracked by body id in later frames (until :meth:`reset` or a task with another category).
+    Non-target masks: every other labelled visible body except ``exclude_labels``; unlabelled
+    bodies (not "detected") are ignored. Segmentation values with PyBullet's link bits
+    (id + ((link + 1) << 24)) are decoded to the body id.
+    """
+
+    id = "sim"
+
+    def __init__(self, exclude_labels: tuple[str, ...] | list[str] = STRUCTURE_LABELS) -> None:
+        self.exclude_labels = frozenset(str(x).strip().lower() for x in exclude_labels)
+        self._target_id: int | None = None
+        self._category: str | None = None
+
+    @property
+    def target_id(self) -> int | None:
+        """Body id of the tracked target, or None before it was first seen."""
+        return self._target_id
+
+    def config(self) -> dict:
+        return {"kind": self.id, "exclude_labels": sorted(self.exclude_labels)}
+
+    def reset(self) -> None:
+        """Forget the tracked target (start of an episode)."""
+        self._target_id = None
+        self._category = None
+
+    def masks(self, obs: Observation, task: TaskSpec) -> SceneMasks:
+        """SceneMasks of ``obs`` for ``task``; empty target mask when the target is not visible."""
+        if obs.sim is None:
+            raise PerceptionError(
+                "mask provider 'sim' needs simulator segmentation (obs.sim is None); "
+                "on real data use the 'geometric' mask provider")
+        seg = np.asarray(obs.sim.segmentation)
+        if seg.shape != tuple(np.shape(obs.depth)):
+            raise PerceptionError(f"segmentation shape {seg.shape} differs from depth shape {np.shape(obs.depth)}")
+        seg = np.where(seg >= 0, seg.astype(np.int64) & ((1 << 24) - 1), -1)
+        labels = {int(k): str(v).strip().lower() for k, v in obs.sim.labels.items()}
+        category = task.target_category.strip().lower()
+        if category != self._category:
+            self._target_id, self._category = None, category
+
+        ids, counts = np.unique(seg[seg >= 0], return_counts=True)
+        if self._target_id is None:
+            cand = [(c, i) for i, c in zip(ids.tolist(), counts.tolist()) if labels.get(i) == category]
+            if cand:
+                self._target_id = max(cand, key=lambda ci: (ci[0], -ci[1]))[1]  # most pixels, then lowest id
+        target = seg == self._target_id if self._target_id is not None else np.zeros(seg.shape, bool)
+        others, other_labels = [], []
+        for i in ids.tolist():
+            lab = labels.get(i)
+            if i == self._target_id or lab is None or lab in self.exclude_labels:
+                continue
+            others.append(seg == i)
+            other_labels.append(lab)
+        return SceneMasks(target=target, others=others, other_labels=other_labels)
+
+
+# ------------------------------------------------------------------------------------------------
+# Geometric segmentation (real data)
+# ------------------------------------------------------------------------------------------------
+
+#: Plausible (length, width, height) ranges in metres of a resting object's visible points:
+#: length >= width are the horizontal extents along the principal axes, height is above the
+#: support plane. Loose on purpose (partial views shrink extents). Unknown categories use "*".
+SIZE_PRIORS: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = {
+    "mug": ((0.06, 0.16), (0.04, 0.12), (0.05, 0.14)),
+    "cup": ((0.05, 0.15), (0.04, 0.11), (0.04, 0.13)),
+    "knife": ((0.10, 0.36), (0.008, 0.05), (0.002, 0.04)),
+    "scissors": ((0.08, 0.26), (0.03, 0.12), (0.002, 0.04)),
+    "hammer": ((0.18, 0.40), (0.03, 0.14), (0.015, 0.06)),
+    "spatula": ((0.18, 0.38), (0.03, 0.11), (0.002, 0.05)),
+    "pan": ((0.25, 0.55), (0.15, 0.32), (0.02, 0.10)),
+    "screwdriver": ((0.09, 0.30), (0.01, 0.05), (0.01, 0.05)),
+    "*": ((0.01, 0.60), (0.005, 0.45), (0.002, 0.45)),
+}
+
+
+def cluster_extents(points_base: np.ndarray, support_z: float | None = None) -> np.ndarray:
+    """(3,) [length, width, height] of a cluster (N, 3) in the base frame (z up).
+
+    Length/width: extents along the principal axes of the xy projection (length >= width).
+    Height: max z above ``support_z`` (the table), or the z range when it is not known.
+    """
+    p = np.asarray(points_base, float).reshape(-1, 3)
+    if len(p) == 0:
+        return np.zeros(3)
+    xy = p[:, :2] - p[:, :2].mean(axis=0)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    proj = xy @ vecs
+    ext = np.sort(proj.max(axis=0) - proj.min(axis=0))[::-1]
+    h = p[:, 2].max() - (p[:, 2].min() if support_z is None else support_z)
+    return np.array([ext[0], ext[1], max(h, 0.0)])
+
+
+def size_plausibility(points_base: np.ndarray, category: str, support_z: float | None = None) -> float:
+    """Score in (0, 1] of a cluster (N, 3) being a resting ``category`` object, from SIZE_PRIORS.
+
+    exp(-0.5 Σ_i (d_i / s_i)²) with d_i the distance of extent i outside its range and
+    s_i = max(0.005, 0.1 · hi_i) a tolerance; 1 inside all ranges.
+    """
+    ranges = np.array(SIZE_PRIORS.get(category.strip().lower(), SIZE_PRIORS["*"]), float)  # (3, 2)
+    f = cluster_extents(points_base, support_z)
+    d = np.maximum(ranges[:, 0] - f, 0.0) + np.maximum(f - ranges[:, 1], 0.0)
+    s = np.maximum(0.005, 0.1 * ranges[:, 1])
+    return float(np.exp(-0.5 * np.sum((d / s) ** 2)))
+
+
+@dataclass(frozen=True)
+class GeometricSegmenterConfig:
+    """Parameters of :class:`GeometricSegmenter` (metres)."""
+
+    voxel_size: float = 0.004
+    """Voxel edge for downsampling before RANSAC/DBSCAN; every pixel inherits its voxel's cluster."""
+    plane_distance: float = 0.008
+    """RANSAC inlier distance for fitting the support plane (then refined by least squares)."""
+    table_margin: float = 0.005
+    """Points lower than this above the support plane (or below it) are removed as table; raise it
+    for noisy sensors, at the cost of the objects' lowest few millimetres."""
+    ransac_iterations: int = 500
+    """Open3D segment_plane iterations (ransac_n = 3)."""
+    max_plane_tilt_deg: float = 25.0
+    """The support plane's normal must be within this angle of base +z."""
+    plane_attempts: int = 3
+    """Planes tried (largest first) until a horizontal one is found."""
+    require_plane: bool = True
+    """No horizontal plane -> PerceptionError when True, else segment without removing a plane."""
+    max_height: float = 0.5
+    """Points higher than this above the support plane are ignored (not tabletop objects)."""
+    cluster_eps: float = 0.015
+    """DBSCAN neighbourhood radius: objects closer than this merge into one cluster."""
+    cluster_min_points: int = 8
+    """DBSCAN min voxels within cluster_eps for a core point; sparser voxels are noise."""
+    min_cluster_pixels: int = 40
+    """Clusters covering fewer pixels are dropped."""
+    track_radius: float | None = 0.05
+    """After the first frame, the cluster whose centroid is nearest the last target centroid
+    (within this radius) is the target; None scores every frame afresh."""
+    seed: int = 0
+    """Seed of Open3D's RANSAC (o3d.utility.random.seed) for determinism."""
+
+    def __post_init__(self) -> None:
+        for name in ("voxel_size", "plane_distance", "table_margin", "cluster_eps", "max_height"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"GeometricSegmenterConfig.{name} must be > 0, got {getattr(self, name)}")
+        for name in ("ransac_iterations", "plane_attempts", "cluster_min_points"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"GeometricSegmenterConfig.{name} must be >= 1, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class Cluster:
+    """One segmented object: mask (H, W) bool, points (N, 3) in the base frame, centroid (3,)."""
+
+    mask: np.ndarray
+    points: np.ndarray
+    centroid: np.ndarray
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Result of :meth:`GeometricSegmenter.segment`.
+
+    clusters: objects, largest first. plane: (4,) [a, b, c, d] support plane in the base frame
+    with unit normal pointing up (a·x + b·y + c·z + d = height above it), or None.
+    table: (H, W) bool pixels on or below the plane.
+    """
+
+    clusters: list[Cluster]
+    plane: np.ndarray | None
+    table: np.ndarray
+
+
+ScoreFn = Callable[[np.ndarray], float]
+
+
+def _refine_plane(inliers: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """Least-squares plane (4,) through RANSAC inliers (N, 3), unit normal oriented up (+z)."""
+    c = inliers.mean(axis=0)
+    n = np.linalg.svd(inliers - c, full_matrices=False)[2][-1] if len(inliers) >= 3 else plane[:3]
+    n = n / np.linalg.norm(n)
+    if n[2] < 0:
+        n = -n
+    return np.append(n, -n @ c)
+
+
+class GeometricSegmenter:
+    """Plane removal + Euclidean clustering on depth (registry id ``"geometric"``, for real data).
+
+    1. back-project valid depth (geometry.camera.backproject) and map to the base frame;
+    2. RANSAC the support plane (Open3D segment_plane, seeded) on voxel centroids, accepting the
+       first of the largest planes whose normal is near base +z, refined by least squares;
+       drop points less than ``table_margin`` above it (or below it);
+    3. DBSCAN (Open3D cluster_dbscan, ``cluster_eps`` / ``cluster_min_points``) on voxel
+       centroids; pixels inherit their voxel's cluster;
+    4. the target is the cluster with the highest ``score_fn(points_base (N, 3)) -> float``
+       (default: :func:`size_plausibility` for the task category using the plane height),
+       then tracked by centroid across frames (``track_radius``; empty target mask when the
+       tracked target is not visible); the other clusters are non-target.
+
+    score_fn: injectable scorer (e.g. a shape-prior fit score). min_score: clusters scoring below
+    it are never the target (empty target mask if none qualifies); None: the best always wins.
+    Deterministic for a given input. Limitations: touching objects merge into one cluster; an
+    object on a raised support merges with the support.
+    """
+
+    id = "geometric"
+
+    def __init__(self, config: GeometricSegmenterConfig | None = None, score_fn: ScoreFn | None = None,
+                 min_score: float | None = None, **overrides) -> None:
+        config = config or GeometricSegmenterConfig()
+        known = {f.name for f in fields(GeometricSegmenterConfig)}
+        bad = set(overrides) - known
+        if bad:
+            raise ConfigError(f"unknown GeometricSegmenter option(s) {sorted(bad)}; known: {sorted(known)}")
+        self.params = replace(config, **overrides)
+        if score_fn is not None and not callable(score_fn):
+            raise ConfigError("score_fn must be callable: score_fn(points_base (N, 3)) -> float")
+        self.score_fn = score_fn
+        self.min_score = None if min_score is None else float(min_score)
+        self._last_centroid: np.ndarray | None = None
+        self._category: str | None = None
+
+    def config(self) -> dict:
+        """JSON-able description (for results rows)."""
+        score = getattr(self.score_fn, "__name__", repr(self.score_fn)) if self.score_fn else "size_plausibility"
+        return {"kind": self.id, **{f.name: getattr(self.params, f.name) for f in fields(self.params)},
+                "score_fn": score, "min_score": self.min_score}
+
+    def reset(self) -> None:
+        """Forget the tracked target centroid (start of an episode)."""
+        self._last_centroid = None
+        self._category = None
+
+    # --- stages -------------------------------------------------------------------------------
+    def _voxelise(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Voxel centroids (M, 3) and each point's voxel index (N,)."""
+        keys = np.floor(pts / self.params.voxel_size).astype(np.int64)
+        keys -= keys.min(axis=0)
+        span = keys.max(axis=0) + 1
+        flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]  # one int64 per voxel
+        _, inv = np.unique(flat, return_inverse=True)
+        inv = inv.reshape(-1)
+        cnt = np.bincount(inv).astype(float)
+        cen = np.stack([np.bincount(inv, weights=pts[:, k]) for k in range(3)], axis=1) / cnt[:, None]
+        return cen, inv
+
+    def _support_plane(self, centroids: np.ndarray) -> np.ndarray | None:
+        """(4,) upward-normal plane of the largest near-horizontal plane, or None."""
+        cfg = self.params
+        cos_tilt = np.cos(np.deg2rad(cfg.max_plane_tilt_deg))
+        remaining = np.arange(len(centroids))
+        o3d.utility.random.seed(int(cfg.seed))
+        for _ in range(cfg.plane_attempts):
+            if len(remaining) < 3:
+                return None
+            pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centroids[remaining]))
+            model, inliers = pcd.segment_plane(distance_threshold=cfg.plane_distance, ransac_n=3,
+                                               num_iterations=cfg.ransac_iterations)
+            inl = np.asarray(inliers, int)
+            plane = np.asarray(model, float)
+            if abs(plane[2]) / np.linalg.norm(plane[:3]) >= cos_tilt:
+                return _refine_plane(centroids[remaining[inl]], plane)
+            remaining = np.delete(remaining, inl)
+        return None
+
+    def segment(self, obs: Observation) -> Segmentation:
+        """Support plane and object clusters of one frame (no target choice)."""
+        obs.validate()  # all-invalid depth etc. -> InvalidObservationError with a hint
+        cfg = self.params
+        h, w = obs.shape
+        pts_cam, pix = backproject(np.asarray(obs.depth), np.asarray(obs.K, float))
+        pts = apply(np.asarray(obs.T_base_cam, float), pts_cam)
+        plane = self._support_plane(self._voxelise(pts)[0])
+        if plane is None and cfg.require_plane:
+            raise PerceptionError(
+                "no near-horizontal support plane found in the depth image; check T_base_cam (base z must "
+                "point up) and that the table is in view, or pass require_plane=False")
+        table = np.zeros((h, w), bool)
+        if plane is not None:
+            height = pts @ plane[:3] + plane[3]
+            on_table = height < cfg.table_margin
+            table[pix[on_table, 0], pix[on_table, 1]] = True
+            keep = ~on_table & (height <= cfg.max_height)
+        else:
+            keep = np.ones(len(pts), bool)
+        pts, pix = pts[keep], pix[keep]
+        if len(pts) == 0:
+            return Segmentation([], plane, table)
+        cen, inv = self._voxelise(pts)
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cen))
+        vlab = np.asarray(pcd.cluster_dbscan(eps=cfg.cluster_eps, min_points=cfg.cluster_min_points,
+                                             print_progress=False), dtype=np.int64)
+        lab = vlab[inv]
+        n_lab = int(lab.max()) + 1 if len(lab) else 0
+        sizes = np.bincount(lab[lab >= 0], minlength=n_lab)
+        # Largest first; ties by the first pixel (row-major) of the cluster, for determinism.
+        first = np.full(n_lab, np.iinfo(np.int64).max)
+        np.minimum.at(first, lab[lab >= 0], (pix[lab >= 0, 0] * w + pix[lab >= 0, 1]))
+        order = sorted((k for k in range(n_lab) if sizes[k] >= cfg.min_cluster_pixels),
+                       key=lambda k: (-sizes[k], first[k]))
+        clusters = []
+        for k in order:
+            sel = lab == k
+            mask = np.zeros((h, w), bool)
+            mask[pix[sel, 0], pix[sel, 1]] = True
+            clusters.append(Cluster(mask=mask, points=pts[sel], centroid=pts[sel].mean(axis=0)))
+        return Segmentation(clusters, plane, table)
+
+    def _score(self, cluster: Cluster, task: TaskSpec, plane: np.ndarray | None) -> float:
+        if self.score_fn is not None:
+            return float(self.score_fn(cluster.points))
+        support_z = None
+        if plane is not None:  # plane height under the cluster centroid (plane is near-horizontal)
+            c = cluster.centroid
+            support_z = float(-(plane[0] * c[0] + plane[1] * c[1] + plane[3]) / plane[2])
+        return size_plausibility(cluster.points, task.target_category, support_z)
+
+    def _track(self, clusters: list[Cluster]) -> int | None:
+        """Index of the cluster continuing the tracked target, or None (target not visible).
+
+        Nearest centroid within track_radius; else the cluster with the point nearest the last
+        centroid, if within track_radius (the target merged with a neighbour); else None.
+        """
+        r, last = self.params.track_radius, self._last_centroid
+        d_cen = np.array([np.linalg.norm(c.centroid - last) for c in clusters])
+        if d_cen.min() <= r:
+            return int(np.argmin(d_cen))
+        d_pt = np.array([np.linalg.norm(c.points - last, axis=1).min() for c in clusters])
+        return int(np.argmin(d_pt)) if d_pt.min() <= r else None
+
+    def masks(self, obs: Observation, task: TaskSpec) -> SceneMasks:
+        """SceneMasks for ``task``; empty target mask when no cluster qualifies.
+
+        First frame (after reset): the best-scoring cluster. Later frames, with tracking on: the
+        cluster continuing the last target (see :meth:`_track`), empty when it is not visible.
+        """
+        seg = self.segment(obs)
+        h, w = obs.shape
+        if task.target_category != self._category:  # a new task: choose the target afresh
+            self._last_centroid, self._category = None, task.target_category
+        target_idx = None
+        tracking = self._last_centroid is not None and self.params.track_radius is not None
+        if tracking and seg.clusters:
+            target_idx = self._track(seg.clusters)
+        elif seg.clusters:
+            scores = np.array([self._score(c, task, seg.plane) for c in seg.clusters])
+            best = int(np.argmax(scores))  # first (largest) cluster wins ties
+            if self.min_score is None or scores[best] >= self.min_score:
+                target_idx = best
+        if target_idx is None:
+            target = np.zeros((h, w), bool)
+        else:
+            target = seg.clusters[target_idx].mask
+            self._last_centroid = seg.clusters[target_idx].centroid
+        others = [c.mask for i, c in enumerate(seg.clusters) if i != target_idx]
+        labels = [f"cluster-{i}" for i in range(len(seg.clusters)) if i != target_idx]
+        return SceneMasks(target=target, others=others, other_labels=labels)
+
+
+# ------------------------------------------------------------------------------------------------
+# Registry
+# ------------------------------------------------------------------------------------------------
+
+MASK_PROVIDERS: dict[str, type] = {SimSegmentationMasks.id: SimSegmentationMasks,
+                                   GeometricSegmenter.id: GeometricSegmenter}
+
+
+def make_mask_provider(kind: str, **kw) -> MaskProvider:
+    """Build a mask provider by registry id (``"sim"`` or ``"geometric"``) with its keyword arguments."""
+    cls = MASK_PROVIDERS.get(kind)
+    if cls is None:
+        raise ConfigError(f"unknown mask provider {kind!r}; choose one of {sorted(MASK_PROVIDERS)}")
+    try:
+        return cls(**kw)
+    except TypeError as exc:
+        raise ConfigError(f"bad arguments for mask provider {kind!r}: {exc}") from exc

@@ -1,0 +1,506 @@
+"""Multi-hypothesis registration of the completed shape under ambiguity (paper Sec. IV.B–C).
+
+Pipeline of :meth:`MultiHypothesisRegistration.register` for each completion:
+
+1. **Coarse poses.** The prior's initial guess ``T_base_canon_init`` composed with a sweep of
+   ``n_yaw`` rotations about the canonical z axis through ``pivot`` (yaw of an upright mug or a
+   flat tool; roll about the axis of a lying mug) and, with ``flips``, each of them turned 180°
+   about the canonical x axis (upside down / open end reversed / tool flipped about its long axis).
+2. **Coarse score with ghost penalty.** ρ (Eq. 3) of every coarse pose on fixed subsamples.
+3. **Fine ICP with scale** from the ``n_fine`` best coarse poses with distinct affordance
+   placements, after EXCLUDING the pose's ghost points: point-to-point ICP whose correspondences
+   go from each OBSERVED point to its nearest completion point (the right direction for a
+   partial view: every observed point should lie on the completion, not vice versa), with the
+   closed-form similarity (Umeyama) step and α clamped to [scale_min, scale_max].
+4. **Scores** at the refined pose: F_k, G_k, R_k → ρ_k (Eq. 3).
+5. **Refute, merge, keep top-K** (see below) → weights w (Eq. 4) and entropy H_t (Eq. 5).
+
+Definitions (τ = ``inlier_dist``):
+
+* F_k – inlier ratio: fraction of OBSERVED points with a registered completion point within τ.
+* R_k – inlier RMSE (m): RMS of those observed points' nearest-completion distances.
+* G_k – ghost ratio: fraction of registered completion points that are ghosts.
+* ghost point – a completed point with neither 3D support (no observed point within
+  ``ghost_support_radius``) nor consistency with observed free space (in some acquired frame it
+  projects onto valid measured depth D with z < D − ``ghost_depth_margin``: the camera saw
+  through it; or it lies below the known support plane, which is solid).
+
+Why refute and merge (the entropy trap). With the adaptive temperature σ_ρ = max(0.5 Δρ, 0.01),
+K ≥ 2 distinct hypotheses always keep H_t ≳ 0.36 (K = 2) or ≳ 0.6 (K = 3) whatever their scores,
+because the best and worst weights differ by at most e². So H_t < τ_H = 0.1 is reachable only if
+the hypothesis set itself shrinks when the observation settles the affordance location:
+
+* **Refutation by free space** – a hypothesis with more than ``prune_affordance_ghost`` (25%) of
+  its affordance points A^(k) in observed free space is dropped: the camera has looked through
+  the place where it puts the handle, which is direct evidence against it (not a score
+  comparison). Applied first; if it would drop every hypothesis, the best one is kept (noted).
+* **Refutation by fit** – a hypothesis with ρ_best − ρ_k > ``prune_delta_rho`` (0.1: e.g. 10% more
+  of the observed points left unexplained) is dropped. Under a per-point inlier model the
+  log-likelihood ratio of two poses grows as N_obs · ΔF, so a 10% gap over hundreds of points
+  is decisive; the margin is kept well above ICP noise (< 1%) so that equally good placements
+  are never pruned against each other.
+* **Merge** – hypotheses whose affordance sets coincide (A^(k) centroids within ``merge_tol``
+  AND mean symmetric nearest-neighbour distance within ``merge_tol``) are one placement: greedy
+  in ρ order, the best of a cluster is kept and ``merged`` counts its members. Placements that
+  differ (e.g. handle on opposite sides) never merge.
+* **Top-K** – of the distinct survivors, K are kept: those tied with the best (ρ within
+  ``tie_rho``) in farthest-point order over their affordance centroids (spreading the kept
+  hypotheses over an equally plausible region, e.g. the shadow of an occluder), then by ρ.
+
+When one placement survives, w = (1) and H_t = 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from atap.errors import PerceptionError
+from atap.observation import Observation
+from atap.perception.cloud import FreeSpace
+from atap.perception.config import RegistrationConfig
+from atap.perception.types import Completion, Hypothesis
+
+
+# --------------------------------------------------------------------------------------------
+# Eqs. (3)–(5).
+
+def registration_reliability(F, G, R, lambda_G: float = 0.3, lambda_R: float = 0.5):
+    """Eq. (3): ρ_k = −[(1 − F_k) + λ_G G_k + λ_R R_k].
+
+    F: inlier ratio in [0, 1]; G: ghost ratio in [0, 1]; R: inlier RMSE (m); λ_R in 1/m.
+    Scalars or arrays (broadcast); larger ρ = better agreement.
+    """
+    return -((1.0 - np.asarray(F, float)) + lambda_G * np.asarray(G, float) + lambda_R * np.asarray(R, float))
+
+
+def adaptive_temperature(rho, sigma_scale: float = 0.5, sigma_floor: float = 0.01) -> float:
+    """σ_ρ = max{0.5 (max_j ρ_j − min_j ρ_j), 0.01} (Eq. 4's temperature)."""
+    r = np.asarray(rho, float).reshape(-1)
+    if len(r) == 0:
+        raise PerceptionError("adaptive_temperature needs at least one ρ")
+    return float(max(sigma_scale * (r.max() - r.min()), sigma_floor))
+
+
+def hypothesis_weights(rho, sigma_scale: float = 0.5, sigma_floor: float = 0.01) -> np.ndarray:
+    """Eq. (4): w_k = exp(ρ_k / σ_ρ) / Σ_j exp(ρ_j / σ_ρ), σ_ρ = max{0.5 (max ρ − min ρ), 0.01}.
+
+    rho: (K,) → w: (K,) summing to 1 (K = 1 gives w = [1]).
+    """
+    r = np.asarray(rho, float).reshape(-1)
+    s = adaptive_temperature(r, sigma_scale, sigma_floor)
+    e = np.exp((r - r.max()) / s)  # shift for stability; the ratio is unchanged
+    return e / e.sum()
+
+
+def hypothesis_entropy(w) -> float:
+    """Eq. (5): H_t = −Σ_k w_k log w_k (nats; 0 log 0 := 0)."""
+    w = np.asarray(w, float).reshape(-1)
+    nz = w[w > 0]
+    return float(-(nz * np.log(nz)).sum())
+
+
+# --------------------------------------------------------------------------------------------
+# Ghost points and inlier statistics.
+
+@dataclass
+class ObservedScene:
+    """What registration compares against: observed points (N, 3) + their KD-tree + free space."""
+
+    points: np.ndarray
+    tree: cKDTree
+    free_space: FreeSpace
+    support_height: float | None = None
+
+    @classmethod
+    def build(cls, points: np.ndarray, frames: Sequence[Observation], config: RegistrationConfig,
+              support_height: float | None = None, max_points: int | None = None) -> "ObservedScene":
+        p = np.asarray(points, float).reshape(-1, 3)
+        n = max_points or config.max_obs_points
+        if len(p) > n:
+            idx = np.sort(np.random.default_rng(config.seed).choice(len(p), n, replace=False))
+            p = p[idx]
+        return cls(p, cKDTree(p), FreeSpace(frames, window=config.ghost_window), support_height)
+
+
+def ghost_points(points: np.ndarray, scene: ObservedScene, support_radius: float, margin: float) -> np.ndarray:
+    """Ghost flags of completed base-frame points (..., 3) → bool (...).
+
+    ghost = ¬support ∧ free-space conflict, where support = an observed point within
+    ``support_radius`` and conflict = seen through in some frame (z < D − margin) or below the
+    support plane by more than ``margin``.
+    """
+    p = np.asarray(points, float)
+    flat = p.reshape(-1, 3)
+    conflict = scene.free_space.conflict(flat, margin)
+    if scene.support_height is not None:
+        conflict |= flat[:, 2] < scene.support_height - margin
+    ghost = np.zeros(len(flat), bool)
+    if conflict.any():
+        d, _ = scene.tree.query(flat[conflict], distance_upper_bound=support_radius)
+        ghost[np.flatnonzero(conflict)] = ~np.isfinite(d)
+    return ghost.reshape(p.shape[:-1])
+
+
+def _sim_apply(S: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Apply (…, 4, 4) similarity transforms to (…, N, 3) points."""
+    return np.einsum("...ij,...nj->...ni", S[..., :3, :3], p) + S[..., None, :3, 3]
+
+
+def _sim_inverse(S: np.ndarray) -> np.ndarray:
+    """Inverse of (…, 4, 4) similarities sR|t."""
+    A = S[..., :3, :3]
+    s2 = np.einsum("...ij,...ij->...", A, A) / 3.0  # ||sR||_F² = 3 s²
+    Ai = np.swapaxes(A, -1, -2) / s2[..., None, None]
+    out = np.zeros_like(S)
+    out[..., :3, :3] = Ai
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", Ai, S[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def sim_scale(S: np.ndarray) -> np.ndarray:
+    """Scale α of (…, 4, 4) similarities."""
+    return np.sqrt(np.einsum("...ij,...ij->...", S[..., :3, :3], S[..., :3, :3]) / 3.0)
+
+
+def inlier_stats(obs: np.ndarray, comp_tree: cKDTree, S: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """F and R of observed points (N, 3) against a canonical completion tree under similarities S (M, 4, 4).
+
+    Observed points are mapped into the canonical frame, matched to their nearest completion point
+    and the distance scaled back by α. Returns F (M,), R (M,) (R = 0 when there is no inlier).
+    """
+    S = np.asarray(S, float).reshape(-1, 4, 4)
+    q = _sim_apply(_sim_inverse(S), np.broadcast_to(obs, (len(S),) + obs.shape))
+    alpha = sim_scale(S)
+    d, _ = comp_tree.query(q.reshape(-1, 3), distance_upper_bound=tau / alpha.min())
+    d = d.reshape(len(S), -1) * alpha[:, None]
+    inl = d < tau
+    n = inl.sum(1)
+    F = n / max(obs.shape[0], 1)
+    R = np.sqrt((np.where(inl, d, 0.0) ** 2).sum(1) / np.maximum(n, 1))
+    return F, R
+
+
+def scaled_icp(obs: np.ndarray, comp: np.ndarray, S0: np.ndarray, config: RegistrationConfig,
+               comp_tree: cKDTree | None = None, exclude: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Point-to-point ICP with scale, batched over B starts: observed (N, 3) base → completion (M, 3) canonical.
+
+    S0: (B, 4, 4) (or (4, 4)) initial canonical → base similarities. exclude: (B, M) bool
+    completion points left out of the fit (the start pose's ghost points): a correspondence whose
+    nearest completion point is excluded is discarded. Correspondences go from each observed
+    point to its nearest completion point within a distance that shrinks geometrically from
+    ``icp_start_dist`` to ``inlier_dist`` over 8 iterations; the step is the closed-form
+    similarity (Umeyama) with α clamped to [scale_min, scale_max].
+    Returns refined S (B, 4, 4) (or (4, 4)) and the iterations used per start (B,).
+    """
+    cfg = config
+    single = np.asarray(S0).ndim == 2
+    S = np.array(S0, float).reshape(-1, 4, 4)
+    B, N = len(S), len(obs)
+    tree = comp_tree or cKDTree(comp)
+    ex = None if exclude is None else np.asarray(exclude, bool).reshape(B, -1)
+    n_shrink = 8
+    extent = float(np.linalg.norm(comp.max(0) - comp.min(0))) + 1e-9
+    active = np.ones(B, bool)
+    iters = np.zeros(B, int)
+    comp_pad = np.concatenate([comp, np.zeros((1, 3))])  # index M = "no neighbour"
+    for it in range(1, cfg.icp_max_iter + 1):
+        act = np.flatnonzero(active)
+        if len(act) == 0:
+            break
+        iters[act] = it
+        tau = cfg.icp_start_dist * (cfg.inlier_dist / cfg.icp_start_dist) ** min((it - 1) / n_shrink, 1.0)
+        Sa = S[act]
+        alpha = sim_scale(Sa)
+        q = _sim_apply(_sim_inverse(Sa), np.broadcast_to(obs, (len(act), N, 3)))
+        d, j = tree.query(q.reshape(-1, 3), distance_upper_bound=tau / alpha.min())
+        d, j = d.reshape(len(act), N) * alpha[:, None], j.reshape(len(act), N)
+        w = d < tau
+        if ex is not None:
+            w &= ~np.take_along_axis(np.pad(ex[act], ((0, 0), (0, 1))), j, axis=1)
+        n = w.sum(1).astype(float)
+        ok = n >= 6
+        if not ok.all():
+            active[act[~ok]] = False
+            act, w, j, n, Sa = act[ok], w[ok], j[ok], n[ok], Sa[ok]
+            if len(act) == 0:
+                break
+        wf = w.astype(float)
+        src = comp_pad[j]                                       # (b, N, 3)
+        mu_s = np.einsum("bn,bni->bi", wf, src) / n[:, None]
+        mu_d = wf @ obs / n[:, None]
+        xs, xd = src - mu_s[:, None], obs[None] - mu_d[:, None]
+        C = np.einsum("bn,bni,bnj->bij", wf, xd, xs) / n[:, None, None]
+        U, D, Vt = np.linalg.svd(C)
+        e = np.sign(np.linalg.det(U) * np.linalg.det(Vt))
+        e = np.where(e == 0, 1.0, e)
+        E = np.ones((len(act), 3))
+        E[:, 2] = e
+        R = np.einsum("bij,bj,bjk->bik", U, E, Vt)
+        var_s = np.einsum("bn,bn->b", wf, (xs ** 2).sum(-1)) / n
+        sc = np.clip((D * E).sum(1) / np.maximum(var_s, 1e-18), cfg.scale_min, cfg.scale_max)
+        t = mu_d - sc[:, None] * np.einsum("bij,bj->bi", R, mu_s)
+        S_new = np.zeros_like(Sa)
+        S_new[:, :3, :3] = sc[:, None, None] * R
+        S_new[:, :3, 3] = t
+        S_new[:, 3, 3] = 1.0
+        delta = (np.abs(S_new[:, :3, :3] - Sa[:, :3, :3]).max((1, 2)) * extent
+                 + np.abs(S_new[:, :3, 3] - Sa[:, :3, 3]).max(1))
+        S[act] = S_new
+        if it > n_shrink:
+            active[act[delta < cfg.icp_tol]] = False
+    return (S[0], iters[0]) if single else (S, iters)
+
+
+def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool = True) -> tuple[float, np.ndarray, np.ndarray]:
+    """Least-squares similarity dst ≈ s R src + t (Umeyama 1991). src, dst: (N, 3) → s, R (3, 3), t (3,)."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    xs, xd = src - mu_s, dst - mu_d
+    C = xd.T @ xs / len(src)
+    U, D, Vt = np.linalg.svd(C)
+    E = np.eye(3)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+        E[2, 2] = -1.0
+    R = U @ E @ Vt
+    var_s = (xs ** 2).sum() / len(src)
+    s = float(np.trace(np.diag(D) @ E) / var_s) if with_scale and var_s > 0 else 1.0
+    t = mu_d - s * R @ mu_s
+    return s, R, t
+
+
+# --------------------------------------------------------------------------------------------
+# Hypothesis generation, refutation and merging.
+
+def _rot_x_pi() -> np.ndarray:
+    return np.diag([1.0, -1.0, -1.0])
+
+
+def coarse_poses(completion: Completion, n_yaw: int, flips: bool) -> np.ndarray:
+    """(M, 4, 4) canonical → base initial poses: T_init · [pivot] · flip · R_z(θ) · [−pivot]."""
+    p = completion.params
+    T0 = np.asarray(p.get("T_base_canon_init", np.eye(4)), float)
+    pivot = np.asarray(p.get("pivot", np.asarray(completion.points).mean(0)), float)
+    th = 2 * np.pi * np.arange(n_yaw) / n_yaw
+    c, s = np.cos(th), np.sin(th)
+    Rz = np.zeros((n_yaw, 3, 3))
+    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+    Rs = [Rz] + ([np.einsum("ij,njk->nik", _rot_x_pi(), Rz)] if flips else [])
+    R = np.concatenate(Rs)
+    L = np.zeros((len(R), 4, 4))
+    L[:, :3, :3] = R
+    L[:, :3, 3] = pivot - np.einsum("nij,j->ni", R, pivot)
+    L[:, 3, 3] = 1.0
+    return np.einsum("ij,njk->nik", T0, L)
+
+
+@dataclass
+class RawHypothesis:
+    """A refined registration before refutation/merging, with its diagnostics."""
+
+    S: np.ndarray              # (4, 4) canonical → base similarity
+    F: float
+    G: float
+    R: float
+    rho: float
+    aff_ghost: float           # fraction of A^(k) points that are ghosts
+    completion_index: int
+    aff_points: np.ndarray     # (M, 3) A^(k), base frame
+    points: np.ndarray         # (N, 3) registered completion
+    icp_iters: int = 0
+    coarse_rho: float = float("nan")
+
+
+@dataclass
+class RegistrationResult:
+    """Output of :meth:`MultiHypothesisRegistration.register`.
+
+    hypotheses: kept h_k sorted by ρ (best first); weights: w (K,) (Eq. 4); entropy: H_t (Eq. 5);
+    raw: every refined hypothesis before refutation/merging; dropped: reason → count;
+    notes: degraded-result messages.
+    """
+
+    hypotheses: list[Hypothesis]
+    weights: np.ndarray
+    entropy: float
+    raw: list[RawHypothesis] = field(default_factory=list)
+    dropped: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def same_placement(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    """Affordance sets (Ma, 3), (Mb, 3) coincide: centroids within tol AND mean symmetric NN distance within tol."""
+    if np.linalg.norm(a.mean(0) - b.mean(0)) >= tol:
+        return False
+    da, _ = cKDTree(b).query(a)
+    db, _ = cKDTree(a).query(b)
+    return bool(0.5 * (da.mean() + db.mean()) < tol)
+
+
+def _medoids(x: np.ndarray, weight: np.ndarray, k: int) -> list[int]:
+    """Indices of k medoids of points x (n, 3): minimise Σ_i weight_i · min_m ||x_i − x_m||.
+
+    Exhaustive for C(n, k) ≤ 5000 combinations, else greedy (add the best medoid one at a time).
+    """
+    from itertools import combinations
+    from math import comb
+
+    D = np.linalg.norm(x[:, None] - x[None], axis=2)
+    n = len(x)
+    if comb(n, k) <= 5000:
+        combos = np.array(list(combinations(range(n), k)))
+        cost = (D[:, combos].min(2) * weight[:, None]).sum(0)  # (n, C) → (C,)
+        return [int(i) for i in combos[int(np.argmin(cost))]]
+    chosen: list[int] = []
+    for _ in range(k):
+        rest = [j for j in range(n) if j not in chosen]
+        cost = [(D[:, chosen + [j]].min(1) * weight).sum() for j in rest]
+        chosen.append(rest[int(np.argmin(cost))])
+    return chosen
+
+
+def select_hypotheses(raw: Sequence[RawHypothesis], config: RegistrationConfig
+                      ) -> tuple[list[int], list[int], dict, list[str]]:
+    """Refute, merge and keep top-K (see the module docstring).
+
+    Returns kept indices (ρ order), merged counts per kept index, drop counts by reason, notes.
+    """
+    cfg = config
+    notes: list[str] = []
+    dropped = {"free_space": 0, "delta_rho": 0, "merged": 0, "beyond_K": 0}
+    idx = list(np.argsort([-h.rho for h in raw], kind="stable"))
+    if not idx:
+        return [], [], dropped, notes
+    alive = [i for i in idx if raw[i].aff_ghost <= cfg.prune_affordance_ghost]
+    dropped["free_space"] = len(idx) - len(alive)
+    if not alive:
+        alive = [idx[0]]
+        dropped["free_space"] -= 1
+        notes.append("every hypothesis puts > {:.0%} of the affordance in observed free space; kept the best "
+                     "(completion or segmentation may be wrong)".format(cfg.prune_affordance_ghost))
+    best = raw[alive[0]].rho
+    survivors = [i for i in alive if best - raw[i].rho <= cfg.prune_delta_rho]
+    dropped["delta_rho"] = len(alive) - len(survivors)
+    reps, counts = _merge(raw, survivors, cfg.merge_tol)
+    dropped["merged"] = len(survivors) - len(reps)
+    # top-K. If more than K distinct placements tie with the best (ρ within tie_rho: the data
+    # cannot tell them apart), keep the K medoids of ALL tied raw hypotheses: the K placements
+    # that best represent the equally plausible region; remaining slots go by ρ.
+    tied_reps = [i for i in reps if best - raw[i].rho <= cfg.tie_rho]
+    if len(tied_reps) > cfg.K:
+        tied = [i for i in survivors if best - raw[i].rho <= cfg.tie_rho]
+        med = _medoids(np.array([raw[i].aff_points.mean(0) for i in tied]), np.ones(len(tied)), cfg.K)
+        order = [tied[j] for j in med]
+        order, counts = _merge(raw, order + [i for i in survivors if i not in order], cfg.merge_tol)
+        order = order[:cfg.K]
+    else:
+        order = reps[:cfg.K]
+    dropped["beyond_K"] = len(reps) - len(order)
+    order.sort(key=lambda i: -raw[i].rho)
+    return order, [counts[i] for i in order], dropped, notes
+
+
+def _merge(raw: Sequence[RawHypothesis], order: Sequence[int], tol: float) -> tuple[list[int], dict[int, int]]:
+    """Greedy merge in the given order: each hypothesis joins the first earlier representative with
+    the same affordance placement, else becomes one. Returns representatives and member counts."""
+    reps: list[int] = []
+    counts: dict[int, int] = {}
+    for i in order:
+        for r in reps:
+            if same_placement(raw[i].aff_points, raw[r].aff_points, tol):
+                counts[r] += 1
+                break
+        else:
+            reps.append(i)
+            counts[i] = 1
+    return reps, counts
+
+
+class MultiHypothesisRegistration:
+    """Registers completions to the observed cloud and keeps top-K affordance-placement hypotheses."""
+
+    def __init__(self, config: RegistrationConfig | None = None) -> None:
+        self.config = config or RegistrationConfig()
+
+    def _score(self, S: np.ndarray, comp_pts: np.ndarray, comp_tree: cKDTree, obs: np.ndarray,
+               scene: ObservedScene) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """F, G, R, ρ (M,) and ghost flags (M, N) of poses S (M, 4, 4) for completion points (N, 3)."""
+        cfg = self.config
+        X = _sim_apply(S, np.broadcast_to(comp_pts, (len(S),) + comp_pts.shape))
+        ghost = ghost_points(X, scene, cfg.ghost_support_radius, cfg.ghost_depth_margin)
+        F, R = inlier_stats(obs, comp_tree, S, cfg.inlier_dist)
+        G = ghost.mean(1)
+        rho = registration_reliability(F, G, R, cfg.lambda_G, cfg.lambda_R)
+        return F, G, R, rho, ghost
+
+    def register(self, completions: Sequence[Completion], affordance_masks: Sequence[np.ndarray],
+                 observed: np.ndarray, frames: Sequence[Observation]) -> RegistrationResult:
+        """Hypotheses h_k for ``completions`` against the observed cloud (N, 3) and frames.
+
+        affordance_masks: per completion, (N_c,) bool s_j ≥ γ (the points of A^(k), Eq. 2).
+        """
+        cfg = self.config
+        if len(completions) == 0:
+            raise PerceptionError("registration got no completion; the shape prior returned nothing")
+        if len(affordance_masks) != len(completions):
+            raise PerceptionError("one affordance mask per completion is required")
+        obs_all = np.asarray(observed, float).reshape(-1, 3)
+        if len(obs_all) < 6:
+            raise PerceptionError(f"registration needs >= 6 observed points, got {len(obs_all)}; add views of the target")
+        support = completions[0].params.get("support_height")
+        scene = ObservedScene.build(obs_all, frames, cfg, support)
+        rng = np.random.default_rng(cfg.seed)
+        obs = scene.points
+        obs_coarse = obs if len(obs) <= cfg.coarse_points else obs[np.sort(rng.choice(len(obs), cfg.coarse_points, replace=False))]
+        notes: list[str] = []
+        raw: list[RawHypothesis] = []
+        for ci, (comp, amask) in enumerate(zip(completions, affordance_masks)):
+            P = np.asarray(comp.points, float)
+            amask = np.asarray(amask, bool)
+            if amask.shape != (len(P),):
+                raise PerceptionError(f"affordance mask {ci} must have shape ({len(P)},), got {amask.shape}")
+            if not amask.any():
+                notes.append(f"completion {ci}: no point reaches γ; hypotheses merged by the whole shape")
+                amask = np.ones(len(P), bool)
+            tree = cKDTree(P)
+            sub = np.sort(rng.choice(len(P), min(cfg.coarse_points, len(P)), replace=False))
+            S0 = coarse_poses(comp, cfg.n_yaw, cfg.flips)
+            _, _, _, rho0, _ = self._score(S0, P[sub], tree, obs_coarse, scene)
+            # distinct coarse starts (NMS at merge_tol / 2 on the affordance centroid), best coarse ρ first
+            aff_c = _sim_apply(S0, np.broadcast_to(P[amask].mean(0, keepdims=True), (len(S0), 1, 3)))[:, 0]
+            starts: list[int] = []
+            for i in np.argsort(-rho0, kind="stable"):
+                if all(np.linalg.norm(aff_c[i] - aff_c[j]) >= 0.5 * cfg.merge_tol for j in starts):
+                    starts.append(int(i))
+                if len(starts) >= cfg.n_fine:
+                    break
+            starts = np.array(starts)
+            ghost0 = ghost_points(_sim_apply(S0[starts], np.broadcast_to(P, (len(starts),) + P.shape)), scene,
+                                  cfg.ghost_support_radius, cfg.ghost_depth_margin)      # (B, N)
+            ghost0[ghost0.sum(1) > len(P) - 10] = False  # (nearly) all ghosts: fit with all points
+            S, iters = scaled_icp(obs, P, S0[starts], cfg, tree, exclude=ghost0)
+            F, G, R, rho, ghost = self._score(S, P, tree, obs, scene)
+            X = _sim_apply(S, np.broadcast_to(P, (len(S),) + P.shape))
+            for b, i in enumerate(starts):
+                raw.append(RawHypothesis(S=S[b], F=float(F[b]), G=float(G[b]), R=float(R[b]), rho=float(rho[b]),
+                                         aff_ghost=float(ghost[b][amask].mean()), completion_index=ci,
+                                         aff_points=X[b][amask], points=X[b], icp_iters=int(iters[b]),
+                                         coarse_rho=float(rho0[i])))
+        order, counts, dropped, sel_notes = select_hypotheses(raw, cfg)
+        notes += sel_notes
+        hyps = []
+        for i, m in zip(order, counts):
+            h = raw[i]
+            alpha = float(sim_scale(h.S))
+            T = np.eye(4)
+            T[:3, :3] = h.S[:3, :3] / alpha
+            T[:3, 3] = h.S[:3, 3]
+            hyps.append(Hypothesis(T_reg=T, alpha=alpha, F=h.F, G=h.G, R=h.R, rho=h.rho, points=h.points,
+                                   affordance_points=h.aff_points, completion=completions[h.completion_index],
+                                   merged=m))
+        w = hypothesis_weights([h.rho for h in hyps], cfg.sigma_scale, cfg.sigma_floor)
+        return RegistrationResult(hyps, w, hypothesis_entropy(w), raw, dropped, notes)

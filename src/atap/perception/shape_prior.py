@@ -1,0 +1,551 @@
+"""Shape priors: imagine the complete target surface from a partial observation.
+
+The paper uses SAM 3D, an image-conditioned generative network that produces a mesh from the
+masked RGB-D frame. That model cannot run offline here. The default substitute,
+:class:`ParametricShapePrior` (registry id ``"parametric"``), is different in kind and is named as
+such everywhere: it is a **category-level parametric generative family with part labels**,
+conditioned on geometry only (no image, no learned network):
+
+* mug – a hollow, slightly tapered body of revolution plus a D-shaped handle (two horizontal arms
+  joined by a vertical bar with rounded corners, elliptic cross-section);
+* knife – a rounded-rectangle handle prism plus a thin blade with a straight spine and a curved
+  edge rising to the tip;
+* scissors – two elliptic finger-loop tubes side by side plus a closed blade pair and shanks.
+
+Parameters that the partial cloud constrains are fitted to it (mug: RANSAC circle on the top band
+→ body radius and centre, top height − support height → body height; flat tools: PCA of the
+footprint → length, width, thickness). Observed free space rejects fitted radii that would put
+the surface where the camera saw through (the radius is shrunk until it does not). Parameters
+the view cannot constrain (handle reach, attachment heights, part proportions) come from
+category priors: the mean, plus optional draws (``n_draws``) → several completions.
+The prior never sees a ground-truth mesh. The mesh is sampled uniformly by area →
+:class:`~atap.perception.types.Completion` in the prior's canonical frame.
+
+Canonical frames (z up when resting, metres):
+* mug: axis z, bottom centre at the origin, handle towards +x;
+* knife / scissors: long axis x with the affordance part (handle / loops) towards −x, thickness z,
+  bounding-box centre of the bottom face at the origin.
+
+Each completion's ``params`` also carries the fit's pose guess — ``T_base_canon_init`` (4×4 nested
+list, canonical → base), ``pivot`` (canonical point the registration sweep rotates about),
+``pose_family`` ("upright" / "lying" / "flat") and ``support_height`` — which registration uses as
+its initial guess.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from atap.errors import PerceptionError
+from atap.geometry.camera import backproject
+from atap.geometry.transforms import apply, make_T
+from atap.observation import Observation
+from atap.perception.cloud import FreeSpace
+from atap.perception.config import ShapePriorConfig
+from atap.perception.types import Completion
+
+
+@runtime_checkable
+class ShapePrior(Protocol):
+    """Imagines complete target geometry from a partial observation."""
+
+    def complete(self, partial_points: np.ndarray, frames: Sequence[Observation] | None,
+                 category: str) -> list[Completion]:
+        """partial_points: (N, 3) observed target cloud, base frame; frames: the acquired frames
+        (for free space and the support height) or None; returns ≥ 1 completions in the canonical
+        frame, each with ``params['T_base_canon_init']`` (canonical → base initial guess)."""
+        ...
+
+
+# --------------------------------------------------------------------------------------------
+# Mesh primitives (pure numpy; outward-facing winding).
+
+Mesh = tuple[np.ndarray, np.ndarray]  # vertices (V, 3), faces (F, 3)
+
+
+def _grid_faces(n_rows: int, n_cols: int, closed_cols: bool) -> np.ndarray:
+    """Faces of a (n_rows × n_cols) vertex grid, rows along a path, cols around it.
+
+    Winding (a, c, b), (a, d, c) gives normal ≈ cross(col direction, row direction).
+    """
+    i = np.arange(n_rows - 1)[:, None]
+    j = np.arange(n_cols if closed_cols else n_cols - 1)[None, :]
+    jn = (j + 1) % n_cols
+    a, b = i * n_cols + j, (i + 1) * n_cols + j
+    c, d = (i + 1) * n_cols + jn, i * n_cols + jn
+    f = np.stack([np.stack([a, c, b], -1), np.stack([a, d, c], -1)], axis=2)
+    return f.reshape(-1, 3)
+
+
+def revolve(profile_rz: np.ndarray, n_seg: int = 48) -> Mesh:
+    """Surface of revolution about z of a profile (P, 2) of (r, z) points.
+
+    The normal is cross(e_φ, profile tangent): traverse the profile with the solid on the left
+    (e.g. bottom centre → outer rim → inner bottom centre for a cup) to face outwards.
+    """
+    phi = np.linspace(0.0, 2 * np.pi, n_seg, endpoint=False)
+    r, z = profile_rz[:, 0], profile_rz[:, 1]
+    V = np.stack([r[:, None] * np.cos(phi), r[:, None] * np.sin(phi), np.broadcast_to(z[:, None], (len(r), n_seg))], -1)
+    F = _grid_faces(len(profile_rz), n_seg, closed_cols=True)
+    # rows along the profile, cols around: normal = cross(e_phi, tangent)
+    return V.reshape(-1, 3), F
+
+
+def tube(path: np.ndarray, a: float, b: float, closed: bool = False, n_c: int = 12,
+         plane_normal: np.ndarray | None = None) -> Mesh:
+    """Tube of elliptic cross-section along a planar path (M, 3).
+
+    a: semi-axis in the path's plane; b: semi-axis along the plane normal ``plane_normal``.
+    """
+    path = np.asarray(path, float)
+    if closed:
+        T = np.roll(path, -1, 0) - np.roll(path, 1, 0)
+    else:
+        T = np.gradient(path, axis=0)
+    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    n = np.array([0.0, 1.0, 0.0]) if plane_normal is None else np.asarray(plane_normal, float)
+    N = np.cross(n, T)
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    B = np.cross(T, N)  # (N, B, T) right-handed
+    th = np.linspace(0.0, 2 * np.pi, n_c, endpoint=False)
+    V = path[:, None, :] + a * np.cos(th)[None, :, None] * N[:, None, :] + b * np.sin(th)[None, :, None] * B[:, None, :]
+    F = _grid_faces(len(path) + (1 if closed else 0), n_c, closed_cols=True)
+    if closed:
+        F = F % (len(path) * n_c)
+    return V.reshape(-1, 3), F
+
+
+def prism(poly_xy: np.ndarray, z0: float, z1: float) -> Mesh:
+    """Closed prism of a CONVEX counter-clockwise polygon (P, 2) between heights z0 < z1."""
+    P = len(poly_xy)
+    bot = np.column_stack([poly_xy, np.full(P, z0)])
+    top = np.column_stack([poly_xy, np.full(P, z1)])
+    V = np.concatenate([bot, top])
+    k = np.arange(1, P - 1)
+    top_f = np.stack([np.full_like(k, P), P + k, P + k + 1], 1)
+    bot_f = np.stack([np.zeros_like(k), k + 1, k], 1)
+    i = np.arange(P)
+    j = (i + 1) % P
+    side = np.concatenate([np.stack([i, j, P + j], 1), np.stack([i, P + j, P + i], 1)])
+    return V, np.concatenate([top_f, bot_f, side])
+
+
+def concat(parts: Sequence[tuple[np.ndarray, np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Concatenate (V, F, label) parts → vertices (V, 3), faces (F, 3), face labels (F,)."""
+    Vs, Fs, Ls, off = [], [], [], 0
+    for V, F, lab in parts:
+        Vs.append(V)
+        Fs.append(F + off)
+        Ls.append(np.full(len(F), lab, dtype=np.int64))
+        off += len(V)
+    return np.concatenate(Vs), np.concatenate(Fs).astype(np.int64), np.concatenate(Ls)
+
+
+def sample_surface(V: np.ndarray, F: np.ndarray, face_labels: np.ndarray, n: int,
+                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Uniform (area-weighted) surface samples: points (n, 3), unit normals (n, 3), labels (n,)."""
+    tri = V[F]
+    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(cr, axis=1)
+    if area.sum() <= 0:
+        raise PerceptionError("completion mesh has zero area; check the fitted parameters")
+    fi = rng.choice(len(F), size=n, p=area / area.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s = np.sqrt(r1)
+    w0, w1, w2 = 1 - s, s * (1 - r2), s * r2
+    t = tri[fi]
+    pts = w0[:, None] * t[:, 0] + w1[:, None] * t[:, 1] + w2[:, None] * t[:, 2]
+    nrm = cr[fi] / np.maximum(2 * area[fi], 1e-18)[:, None]
+    return pts, nrm, face_labels[fi]
+
+
+# --------------------------------------------------------------------------------------------
+# Fitting helpers.
+
+def ransac_circle(xy: np.ndarray, tol: float, rng: np.random.Generator, n_iter: int = 128,
+                  r_range: tuple[float, float] = (0.015, 0.09)) -> tuple[np.ndarray, float, np.ndarray]:
+    """Robust circle fit to (N, 2) points: centre (2,), radius, inlier mask (N,).
+
+    Vectorised RANSAC over ``n_iter`` 3-point samples (radii outside ``r_range`` rejected), then an
+    algebraic (Kåsa) least-squares refit on the inliers.
+    """
+    n = len(xy)
+    if n < 3:
+        raise PerceptionError(f"circle fit needs >= 3 points, got {n}")
+    idx = rng.integers(0, n, size=(n_iter, 3))
+    a, b, c = xy[idx[:, 0]], xy[idx[:, 1]], xy[idx[:, 2]]
+    d = 2 * (a[:, 0] * (b[:, 1] - c[:, 1]) + b[:, 0] * (c[:, 1] - a[:, 1]) + c[:, 0] * (a[:, 1] - b[:, 1]))
+    ok = np.abs(d) > 1e-12
+    d = np.where(ok, d, 1.0)
+    sa, sb, sc = (a ** 2).sum(1), (b ** 2).sum(1), (c ** 2).sum(1)
+    ux = (sa * (b[:, 1] - c[:, 1]) + sb * (c[:, 1] - a[:, 1]) + sc * (a[:, 1] - b[:, 1])) / d
+    uy = (sa * (c[:, 0] - b[:, 0]) + sb * (a[:, 0] - c[:, 0]) + sc * (b[:, 0] - a[:, 0])) / d
+    cen = np.stack([ux, uy], 1)
+    rad = np.linalg.norm(a - cen, axis=1)
+    ok &= (rad >= r_range[0]) & (rad <= r_range[1])
+    res = np.abs(np.linalg.norm(xy[None] - cen[:, None], axis=2) - rad[:, None])
+    score = np.where(ok, (res < tol).sum(1), -1)
+    if score.max() < 3:
+        # degenerate (collinear / too few points): centroid and mean distance
+        c0 = xy.mean(0)
+        r0 = float(np.clip(np.linalg.norm(xy - c0, axis=1).mean(), *r_range))
+        return c0, r0, np.ones(n, bool)
+    best = int(np.argmax(score))
+    inl = res[best] < tol
+    p = xy[inl]
+    A = np.column_stack([2 * p, np.ones(len(p))])
+    sol, *_ = np.linalg.lstsq(A, (p ** 2).sum(1), rcond=None)
+    c1 = sol[:2]
+    r1 = float(np.sqrt(max(sol[2] + c1 @ c1, 1e-12)))
+    if not (r_range[0] <= r1 <= r_range[1]) or np.linalg.norm(c1 - cen[best]) > 2 * tol + 0.01:
+        c1, r1 = cen[best], float(rad[best])
+    inl = np.abs(np.linalg.norm(xy - c1, axis=1) - r1) < tol
+    return c1, r1, inl
+
+
+def estimate_support_height(points: np.ndarray, frames: Sequence[Observation] | None,
+                            ring: tuple[float, float] = (0.01, 0.06)) -> tuple[float, str]:
+    """Height (m) of the surface the target rests on, and how it was found.
+
+    From the frames: valid pixels whose base-frame point lies in an xy ring
+    [r_max + ring[0], r_max + ring[1]] around the target's footprint centre and below the
+    target's lowest point + 5 mm; the 80th percentile of their z (the highest surface directly
+    around and under the target). Fallback: the target's lowest point.
+    """
+    p = np.asarray(points, float)
+    zmin = float(p[:, 2].min())
+    if not frames:
+        return zmin, "lowest target point"
+    c = p[:, :2].mean(0)
+    rmax = float(np.linalg.norm(p[:, :2] - c, axis=1).max())
+    zs = []
+    for obs in frames:
+        d = np.asarray(obs.depth, float)
+        pc, _ = backproject(d, np.asarray(obs.K, float))
+        T = np.asarray(obs.T_base_cam, float)
+        q = apply(T, pc)
+        r = np.linalg.norm(q[:, :2] - c, axis=1)
+        sel = (r > rmax + ring[0]) & (r < rmax + ring[1]) & (q[:, 2] < zmin + 0.005)
+        zs.append(q[sel, 2])
+    z = np.concatenate(zs) if zs else np.zeros(0)
+    if len(z) < 20:
+        return zmin, "lowest target point"
+    return float(min(np.percentile(z, 80), zmin)), "frames"
+
+
+# --------------------------------------------------------------------------------------------
+# Category models.
+
+@dataclass(frozen=True)
+class _Fit:
+    """A fitted parameter set and its pose guess."""
+
+    params: dict
+    T_base_canon: np.ndarray
+    pivot: np.ndarray
+    family: str
+
+
+class MugModel:
+    """Mug: tapered hollow body (part "body") + D-shaped handle (part "handle")."""
+
+    part_names = ("body", "handle")
+    #: category prior (mean, std) of parameters a partial view leaves unconstrained.
+    prior = {
+        "radius": (0.042, 0.006), "height": (0.10, 0.015), "taper": (1.0, 0.03),
+        "wall": (0.004, 0.0), "bottom": (0.006, 0.0),
+        "handle_reach": (0.028, 0.004),    # body surface → outer handle centreline (m)
+        "handle_top": (0.78, 0.05),        # upper attachment height / body height
+        "handle_bottom": (0.28, 0.05),     # lower attachment height / body height
+        "handle_width": (0.0125, 0.0015),  # tangential (y) extent of the grip bar (m)
+        "handle_thickness": (0.010, 0.0015),  # in-plane thickness of the grip bar (m)
+    }
+
+    def build(self, q: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rb, h = q["radius"], q["height"]
+        rt = rb * q["taper"]
+        t, tb = q["wall"], q["bottom"]
+        prof = np.array([[0.0, 0.0], [rb, 0.0], [rt, h], [rt - t, h], [rb - t, tb], [0.0, tb]])
+        # densify walls so the tessellation is even (sampling is by area; this only helps rays)
+        Vb, Fb = revolve(prof, n_seg=48)
+        zt, zb = q["handle_top"] * h, q["handle_bottom"] * h
+        def r_at(z: float) -> float:
+            return rb + (rt - rb) * z / h
+        reach = q["handle_reach"]
+        rc = min(0.35 * reach, 0.45 * (zt - zb))
+        x_out = max(r_at(zt), r_at(zb)) + reach
+        # D-shaped path in the xz plane: upper arm out, rounded corner, bar down, corner, lower arm in
+        n_arm, n_c, n_bar = 6, 6, 10
+        up = np.column_stack([np.linspace(r_at(zt) - t / 2, x_out - rc, n_arm), np.full(n_arm, zt)])
+        a1 = np.linspace(np.pi / 2, 0.0, n_c + 1)[1:]
+        c1 = np.column_stack([x_out - rc + rc * np.cos(a1), zt - rc + rc * np.sin(a1)])
+        bar = np.column_stack([np.full(n_bar, x_out), np.linspace(zt - rc, zb + rc, n_bar + 2)[1:-1]])
+        a2 = np.linspace(0.0, -np.pi / 2, n_c + 1)[:-1]
+        c2 = np.column_stack([x_out - rc + rc * np.cos(a2), zb + rc + rc * np.sin(a2)])
+        lo = np.column_stack([np.linspace(x_out - rc, r_at(zb) - t / 2, n_arm), np.full(n_arm, zb)])
+        xz = np.concatenate([up, c1, bar, c2, lo])
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(xz, axis=0), axis=1) > 1e-6])
+        xz = xz[keep]
+        path = np.column_stack([xz[:, 0], np.zeros(len(xz)), xz[:, 1]])
+        Vh, Fh = tube(path, a=q["handle_thickness"] / 2, b=q["handle_width"] / 2, plane_normal=[0, 1, 0])
+        return concat([(Vb, Fb, 0), (Vh, Fh, 1)])
+
+    def fit(self, P: np.ndarray, support: float, fs: FreeSpace | None, rng: np.random.Generator,
+            support_tree=None) -> list[_Fit]:
+        """Upright and/or lying-on-side fits of body radius, height and pose."""
+        q0 = {k: v[0] for k, v in self.prior.items()}
+        zt = float(np.percentile(P[:, 2], 99.5))
+        fits: list[_Fit] = []
+        band = P[P[:, 2] > zt - 0.02]
+        if len(band) < 8:
+            band = P
+        cen, rad, inl = ransac_circle(band[:, :2], tol=0.004, rng=rng)
+        frac_up = float(inl.mean())
+        height = zt - support
+        if frac_up >= 0.35 and height > 0.02:
+            rr = np.linalg.norm(band[inl, :2] - cen, axis=1)
+            r_out = float(np.clip(np.percentile(rr, 95) + 0.0005, 0.015, 0.09))
+            if fs is not None:
+                r_out = self._shrink_to_free_space(cen, r_out, support, height, fs, support_tree)
+            q = dict(q0, radius=r_out, height=float(height))
+            fits.append(_Fit(q, make_T(np.eye(3), [cen[0], cen[1], support]), np.array([0.0, 0.0, height / 2]), "upright"))
+        # lying on its side: axis horizontal along the footprint's major direction
+        xy = P[:, :2] - P[:, :2].mean(0)
+        evals, evecs = np.linalg.eigh(xy.T @ xy / len(xy))
+        u = np.array([evecs[0, 1], evecs[1, 1], 0.0])
+        su = xy @ u[:2]
+        length = float(np.percentile(su, 99.5) - np.percentile(su, 0.5))
+        diam = zt - support
+        if frac_up < 0.7 and evals[1] > 1.3 * evals[0] and length > 1.05 * diam and diam > 0.02:
+            r = float(np.clip(diam / 2, 0.015, 0.09))
+            mid = P[:, :2].mean(0) + u[:2] * 0.5 * (np.percentile(su, 99.5) + np.percentile(su, 0.5))
+            ex, ez = np.array([0.0, 0.0, 1.0]), u
+            R = np.column_stack([ex, np.cross(ez, ex), ez])
+            h = float(np.clip(length, 0.04, 0.2))
+            pivot = np.array([0.0, 0.0, h / 2])
+            t = np.array([mid[0], mid[1], support + r]) - R @ pivot
+            q = dict(q0, radius=r, height=h)
+            fits.append(_Fit(q, make_T(R, t), pivot, "lying"))
+        if not fits:  # fall back to the prior mean, upright at the footprint centre
+            c = P[:, :2].mean(0)
+            q = dict(q0, height=float(max(height, 0.03)))
+            fits.append(_Fit(q, make_T(np.eye(3), [c[0], c[1], support]), np.array([0.0, 0.0, q["height"] / 2]), "upright"))
+        return fits
+
+    @staticmethod
+    def _shrink_to_free_space(cen, r, support, height, fs: FreeSpace, support_tree, max_frac=0.05) -> float:
+        """Shrink the body radius (5% steps, ≤ 4) while > max_frac of its wall is in observed free space."""
+        phi = np.linspace(0, 2 * np.pi, 36, endpoint=False)
+        zz = support + height * np.linspace(0.15, 0.95, 6)
+        for _ in range(5):
+            ring = np.stack(np.broadcast_arrays(cen[0] + r * np.cos(phi)[:, None], cen[1] + r * np.sin(phi)[:, None],
+                                                zz[None, :]), -1).reshape(-1, 3)
+            bad = fs.conflict(ring, margin=0.01)
+            if support_tree is not None:
+                d, _ = support_tree.query(ring, distance_upper_bound=0.01)
+                bad &= ~np.isfinite(d)
+            if bad.mean() <= max_frac:
+                break
+            r *= 0.95
+        return float(r)
+
+    def draw(self, q: dict, rng: np.random.Generator) -> dict:
+        """Redraw the unconstrained (handle) parameters from the prior."""
+        out = dict(q)
+        for k in ("handle_reach", "handle_top", "handle_bottom", "handle_width", "handle_thickness"):
+            m, s = self.prior[k]
+            out[k] = float(m + s * np.clip(rng.standard_normal(), -2, 2))
+        return out
+
+
+def _flat_pose(P: np.ndarray, support: float) -> tuple[np.ndarray, float, float, float, np.ndarray]:
+    """PCA footprint of a flat object: centre xy (2,), length, width, thickness, long axis u (3,)."""
+    c0 = P[:, :2].mean(0)
+    xy = P[:, :2] - c0
+    evals, evecs = np.linalg.eigh(xy.T @ xy / max(len(xy), 1))
+    u = np.array([evecs[0, 1], evecs[1, 1], 0.0])
+    v = np.array([-u[1], u[0], 0.0])
+    su, sv = xy @ u[:2], xy @ v[:2]
+    lo_u, hi_u = np.percentile(su, [0.5, 99.5])
+    lo_v, hi_v = np.percentile(sv, [0.5, 99.5])
+    c = c0 + u[:2] * (lo_u + hi_u) / 2 + v[:2] * (lo_v + hi_v) / 2
+    thick = float(np.percentile(P[:, 2], 99.5) - support)
+    return c, float(hi_u - lo_u), float(hi_v - lo_v), thick, u
+
+
+def _flat_T(c: np.ndarray, u: np.ndarray, support: float) -> np.ndarray:
+    ez = np.array([0.0, 0.0, 1.0])
+    return make_T(np.column_stack([u, np.cross(ez, u), ez]), [c[0], c[1], support])
+
+
+class KnifeModel:
+    """Knife: rounded-rectangle handle prism (part "handle") + thin tapered blade ("blade")."""
+
+    part_names = ("blade", "handle")
+    prior = {
+        "length": (0.24, 0.03), "handle_frac": (0.42, 0.04), "width": (0.026, 0.004),
+        "handle_width_ratio": (0.8, 0.08), "thickness": (0.018, 0.003), "blade_thickness": (0.002, 0.0),
+    }
+
+    def build(self, q: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        L, w = q["length"], q["width"]
+        Lh = q["handle_frac"] * L
+        Lb = L - Lh
+        wh = q["handle_width_ratio"] * w
+        th = q["thickness"]
+        x0 = -L / 2  # bounding box centred at x = 0
+        # rounded rectangle handle (convex), x in [x0, x0 + Lh]
+        rr = min(wh / 2, 0.008)
+        ang = np.linspace(0, np.pi / 2, 5)
+        corners = []
+        for cx, cy, a0 in ((x0 + Lh - rr, wh / 2 - rr, 0.0), (x0 + rr, wh / 2 - rr, np.pi / 2),
+                           (x0 + rr, -wh / 2 + rr, np.pi), (x0 + Lh - rr, -wh / 2 + rr, 1.5 * np.pi)):
+            corners.append(np.column_stack([cx + rr * np.cos(a0 + ang), cy + rr * np.sin(a0 + ang)]))
+        hp = np.concatenate(corners)  # counter-clockwise
+        Vh, Fh = prism(hp, 0.0, th)
+        # blade: straight spine at y = +w/2, convex edge rising to the tip
+        xs = np.linspace(0, 1, 12)
+        edge = np.column_stack([x0 + Lh + xs * Lb, -w / 2 + 0.85 * w * xs ** 3])
+        bp = np.concatenate([edge, [[x0 + Lh + Lb * 0.98, w / 2 * 0.7], [x0 + Lh, w / 2]]])
+        tb = q["blade_thickness"]
+        zc = th / 2
+        Vb, Fb = prism(bp, zc - tb / 2, zc + tb / 2)
+        return concat([(Vb, Fb, 0), (Vh, Fh, 1)])
+
+    def fit(self, P, support, fs, rng, support_tree=None) -> list[_Fit]:
+        c, L, W, thick, u = _flat_pose(P, support)
+        q = {k: v[0] for k, v in self.prior.items()}
+        q.update(length=float(np.clip(L, 0.08, 0.45)), width=float(np.clip(W, 0.012, 0.06)),
+                 thickness=float(np.clip(thick, 0.006, 0.035)))
+        return [_Fit(q, _flat_T(c, u, support), np.array([0.0, 0.0, q["thickness"] / 2]), "flat")]
+
+    def draw(self, q: dict, rng: np.random.Generator) -> dict:
+        out = dict(q)
+        m, s = self.prior["handle_frac"]
+        out["handle_frac"] = float(m + s * np.clip(rng.standard_normal(), -2, 2))
+        return out
+
+
+class ScissorsModel:
+    """Scissors: two elliptic finger loops (part "loop") + closed blades and shanks ("blade")."""
+
+    part_names = ("blade", "loop")
+    prior = {
+        "length": (0.20, 0.025), "width": (0.075, 0.01), "loop_frac": (0.36, 0.04),
+        "thickness": (0.010, 0.002), "tube": (0.0045, 0.0005), "blade_width": (0.018, 0.003),
+    }
+
+    def build(self, q: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        L, W, th = q["length"], q["width"], q["thickness"]
+        r_t = min(q["tube"], th / 2)
+        Ll = q["loop_frac"] * L
+        x0 = -L / 2
+        # two loops side by side, each an ellipse (centre line) inside its half of the width
+        ax = Ll / 2 - r_t
+        ay = W / 4 - r_t
+        ang = np.linspace(0, 2 * np.pi, 28, endpoint=False)
+        parts = []
+        for sgn in (1.0, -1.0):
+            cx, cy = x0 + Ll / 2, sgn * W / 4
+            path = np.column_stack([cx + ax * np.cos(ang), cy + ay * np.sin(ang), np.full(len(ang), th / 2)])
+            V, F = tube(path, a=r_t, b=th / 2, closed=True, plane_normal=[0, 0, 1])
+            parts.append((V, F, 1))
+        # shanks from each loop to the pivot, then the closed blade pair to the tip
+        piv = x0 + Ll + 0.25 * (L - Ll)
+        bw = q["blade_width"]
+        shank = np.array([[x0 + Ll - r_t, -W / 4 - 0.004], [piv, -bw / 2], [piv, bw / 2], [x0 + Ll - r_t, W / 4 + 0.004]])
+        Vs, Fs = prism(shank, th * 0.2, th * 0.8)
+        parts.append((Vs, Fs, 0))
+        tip = x0 + L
+        blade = np.array([[piv, -bw / 2], [tip, -0.001], [tip, 0.001], [piv, bw / 2]])  # CCW, convex
+        Vb, Fb = prism(blade, th * 0.3, th * 0.7)
+        parts.append((Vb, Fb, 0))
+        return concat(parts)
+
+    def fit(self, P, support, fs, rng, support_tree=None) -> list[_Fit]:
+        c, L, W, thick, u = _flat_pose(P, support)
+        q = {k: v[0] for k, v in self.prior.items()}
+        q.update(length=float(np.clip(L, 0.08, 0.35)), width=float(np.clip(W, 0.03, 0.12)),
+                 thickness=float(np.clip(thick, 0.004, 0.025)))
+        return [_Fit(q, _flat_T(c, u, support), np.array([0.0, 0.0, q["thickness"] / 2]), "flat")]
+
+    def draw(self, q: dict, rng: np.random.Generator) -> dict:
+        out = dict(q)
+        m, s = self.prior["loop_frac"]
+        out["loop_frac"] = float(m + s * np.clip(rng.standard_normal(), -2, 2))
+        return out
+
+
+class ParametricShapePrior:
+    """Category-parametric generative shape prior fitted to geometry (registry id "parametric").
+
+    ``models`` maps category → model (``build(params) -> (V, F, face_labels)``, ``fit(...)``,
+    ``draw(...)``, ``part_names``); extend it to add a category.
+    """
+
+    def __init__(self, config: ShapePriorConfig | None = None, models: dict | None = None) -> None:
+        self.config = config or ShapePriorConfig()
+        self.models = dict(models) if models is not None else {
+            "mug": MugModel(), "knife": KnifeModel(), "scissors": ScissorsModel()}
+
+    @property
+    def categories(self) -> tuple[str, ...]:
+        return tuple(sorted(self.models))
+
+    def part_names(self, category: str) -> tuple[str, ...]:
+        return tuple(self._model(category).part_names)
+
+    def _model(self, category: str):
+        if category not in self.models:
+            raise PerceptionError(
+                f"shape prior 'parametric' has no model for category {category!r}; available: "
+                f"{list(self.categories)} (add one to ParametricShapePrior.models)")
+        return self.models[category]
+
+    def complete(self, partial_points: np.ndarray, frames: Sequence[Observation] | None,
+                 category: str) -> list[Completion]:
+        """Fit the category family to ``partial_points`` (N, 3) and return completions.
+
+        One completion per plausible pose family (e.g. upright / lying mug) × ``n_draws``.
+        """
+        from scipy.spatial import cKDTree
+
+        model = self._model(category)
+        P = np.asarray(partial_points, float).reshape(-1, 3)
+        if len(P) < 5 or not np.all(np.isfinite(P)):
+            raise PerceptionError(
+                f"shape completion needs >= 5 finite observed points, got {len(P)}; add views of the target")
+        rng = np.random.default_rng(self.config.seed)
+        support, how = estimate_support_height(P, frames)
+        fs = FreeSpace(frames) if (frames and self.config.free_space_check) else None
+        fits = model.fit(P, support, fs, rng, support_tree=cKDTree(P))
+        out: list[Completion] = []
+        for fit in fits:
+            for d in range(self.config.n_draws):
+                q = fit.params if d == 0 else model.draw(fit.params, rng)
+                V, F, fl = model.build(q)
+                pts, nrm, lab = sample_surface(V, F, fl, self.config.n_points, rng)
+                params = {**{k: float(v) for k, v in q.items()},
+                          "T_base_canon_init": fit.T_base_canon.tolist(), "pivot": fit.pivot.tolist(),
+                          "pose_family": fit.family, "support_height": float(support),
+                          "support_source": how, "draw": d, "prior": "parametric"}
+                out.append(Completion(points=pts, normals=nrm, part_labels=lab, part_names=tuple(model.part_names),
+                                      category=category, mesh_vertices=V, mesh_faces=F, params=params))
+        return out
+
+
+#: Registry of shape priors by id.
+SHAPE_PRIORS: dict[str, type] = {"parametric": ParametricShapePrior}
+
+
+def make_shape_prior(config: ShapePriorConfig | None = None) -> ShapePrior:
+    """Build the shape prior named by ``config.method``."""
+    cfg = config or ShapePriorConfig()
+    if cfg.method not in SHAPE_PRIORS:
+        from atap.errors import ConfigError
+        raise ConfigError(f"ShapePriorConfig.method {cfg.method!r} is unknown; available: {sorted(SHAPE_PRIORS)}")
+    return SHAPE_PRIORS[cfg.method](cfg)

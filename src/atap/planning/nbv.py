@@ -1,0 +1,335 @@
+"""Affordance-targeted next-best-view scoring (paper Sec. IV.C) and the :class:`ViewPlanner`.
+
+Arrays over hypotheses × candidates are (K, M); over candidates (M,). Entropies use the natural
+log (τ_H is in nats) with 0 log 0 = 0.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy.special import entr
+
+from atap.errors import UnreachableViewError
+from atap.observation import Observation
+from atap.perception.types import Box, Hypothesis
+from atap.planning.candidates import feasibility_summary, feasible_views, view_candidates
+from atap.planning.config import PlannerConfig, PlanningInputError
+from atap.planning.termination import should_terminate, unverified_ratio
+from atap.planning.verification import partition_affordance
+from atap.planning.visibility import build_occlusion_scene, visible_from_views
+from atap.robot import ReachabilityChecker, ReachResult
+
+
+# ----------------------------------------------------------------------------------------------
+# Equations
+# ----------------------------------------------------------------------------------------------
+
+def check_weights(w: np.ndarray, atol: float = 1e-6) -> np.ndarray:
+    """Validate hypothesis weights w (K,): finite, >= 0, Σ w_k = 1. Returns them as float (K,)."""
+    w = np.asarray(w, float).reshape(-1)
+    if len(w) == 0 or not np.all(np.isfinite(w)) or np.any(w < 0) or abs(w.sum() - 1.0) > atol:
+        raise PlanningInputError(
+            f"hypothesis weights must be K >= 1 finite non-negative numbers summing to 1, got {w}; "
+            "normalise the reliabilities rho_k with the softmax of Eq. (hypothesis_weights)")
+    return w
+
+
+def q_ver(n_visible_unverified: np.ndarray, n_affordance: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """q_ver^(k)(v) = 1/(|A^(k)| + ε) Σ_{p ∈ U^(k)} 1[visible(p, v, B_t)]: (K, M).
+
+    n_visible_unverified: (K, M) counts of unverified points visible from each candidate;
+    n_affordance: (K,) |A^(k)_t|.
+    """
+    n = np.asarray(n_visible_unverified, float)
+    a = np.asarray(n_affordance, float).reshape(-1)
+    if n.ndim != 2 or n.shape[0] != len(a):
+        raise PlanningInputError(f"counts must be (K, M) with K = len(n_affordance) = {len(a)}, got {n.shape}")
+    return n / (a[:, None] + eps)
+
+
+def count_visible_unverified(hypotheses: Sequence[Hypothesis], U: Sequence[np.ndarray], boxes: Sequence[Box],
+                             T_base_cams: np.ndarray, K: np.ndarray, shape: tuple[int, int],
+                             cfg: PlannerConfig) -> np.ndarray:
+    """Σ_{p ∈ U^(k)} 1[visible(p, v, B_t)] for every hypothesis and candidate: (K, M) int.
+
+    One RayScene per hypothesis (boxes B_t + that hypothesis's completed mesh); all M candidates'
+    rays to the points of U^(k) are cast in one call. U: per-hypothesis (|A^(k)|,) bool masks.
+    """
+    T = np.asarray(T_base_cams, float)
+    out = np.zeros((len(hypotheses), len(T)), dtype=int)
+    for k, (hyp, u) in enumerate(zip(hypotheses, U, strict=True)):
+        pts = np.asarray(hyp.affordance_points, float).reshape(-1, 3)[np.asarray(u, bool)]
+        if len(pts) == 0 or len(T) == 0:
+            continue
+        scene = build_occlusion_scene(boxes, hyp)
+        vis = visible_from_views(pts, T, K, shape, scene, cfg.visibility_tol, cfg.near, cfg.far)
+        out[k] = vis.sum(axis=1)
+    return out
+
+
+def expected_verification_gain(w: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """q̄(v) = Σ_k w_k q_ver^(k)(v): (M,). w: (K,); q: (K, M)."""
+    return np.asarray(w, float) @ np.asarray(q, float)
+
+
+def conditional_weights(w: np.ndarray, q: np.ndarray, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """w⁺_k(v) = w_k q_ver^(k)(v) / q̄(v),  w⁻_k(v) = w_k (1 − q_ver^(k)(v)) / (1 − q̄(v)): (K, M) each.
+
+    q̄ is clipped to [ε, 1 − ε] in the denominators only (so q̄ = 0 gives w⁺ = 0, and q̄ = 1
+    gives w⁻ = 0, instead of 0/0).
+    """
+    w = np.asarray(w, float).reshape(-1, 1)
+    q = np.asarray(q, float)
+    qbar = np.clip(expected_verification_gain(w[:, 0], q), eps, 1.0 - eps)
+    return w * q / qbar, w * (1.0 - q) / (1.0 - qbar)
+
+
+def entropy(w: np.ndarray) -> np.ndarray | float:
+    """H(w) = −Σ_k w_k log w_k (nats, 0 log 0 = 0). w: (K,) -> float, or (K, M) -> (M,)."""
+    h = entr(np.asarray(w, float)).sum(axis=0)
+    return float(h) if np.ndim(h) == 0 else h
+
+
+def expected_posterior_entropy(w: np.ndarray, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """Ĥ_{t+1}(v) = q̄(v) H(w⁺) + (1 − q̄(v)) H(w⁻): (M,). w: (K,); q: (K, M)."""
+    qbar = expected_verification_gain(w, q)
+    w_plus, w_minus = conditional_weights(w, q, eps)
+    return qbar * entropy(w_plus) + (1.0 - qbar) * entropy(w_minus)
+
+
+def disambiguation_gain(H_t: float, H_hat: np.ndarray) -> np.ndarray:
+    """ΔH(v) = H_t − Ĥ_{t+1}(v): (M,)."""
+    return float(H_t) - np.asarray(H_hat, float)
+
+
+def motion_cost(T_cur: np.ndarray, T_cand: np.ndarray, cfg: PlannerConfig | None = None) -> np.ndarray:
+    """c_move(v) = w_trans ||t_v − t_cur|| / s_trans + w_rot θ(R_cur, R_v) / s_rot: (M,) (or float for one pose).
+
+    T_cur: (4, 4) current camera pose v_t; T_cand: (M, 4, 4) or (4, 4); θ is the geodesic angle.
+    Defaults (cfg): weights 0.5 / 0.5, s_trans = 2 r, s_rot = π, so c_move ∈ [0, 1] between views
+    on the candidate sphere (it can exceed 1 if the current pose is far off the sphere).
+    """
+    cfg = PlannerConfig() if cfg is None else cfg
+    Tc = np.asarray(T_cur, float)
+    Tv = np.asarray(T_cand, float)
+    single = Tv.ndim == 2
+    Tv = Tv.reshape(-1, 4, 4)
+    if Tc.shape != (4, 4):
+        raise PlanningInputError(f"T_cur must be (4, 4), got {Tc.shape}")
+    trans = np.linalg.norm(Tv[:, :3, 3] - Tc[:3, 3], axis=1)
+    cos = (np.einsum("ij,mij->m", Tc[:3, :3], Tv[:, :3, :3]) - 1.0) / 2.0   # (tr(R_cur^T R_v) - 1) / 2
+    theta = np.arccos(np.clip(cos, -1.0, 1.0))
+    c = cfg.motion_w_trans * trans / cfg.trans_scale + cfg.motion_w_rot * theta / cfg.motion_rot_scale
+    return float(c[0]) if single else c
+
+
+def nbv_score(delta_H: np.ndarray, q_bar: np.ndarray, c_move: np.ndarray, w_c: float) -> np.ndarray:
+    """ΔH(v) + q̄(v) − w_c c_move(v): (M,)."""
+    return np.asarray(delta_H, float) + np.asarray(q_bar, float) - w_c * np.asarray(c_move, float)
+
+
+def nbv_scores(q: np.ndarray, w: np.ndarray, T_cur: np.ndarray, T_cands: np.ndarray, cfg: PlannerConfig,
+               H_t: float | None = None) -> dict[str, np.ndarray]:
+    """All NBV terms for M candidates given q_ver (K, M) and weights w (K,).
+
+    Returns a dict of arrays: "q_ver" (K, M), "q_bar" (M,), "w_plus" / "w_minus" (K, M),
+    "H_hat" (M,), "delta_H" (M,), "c_move" (M,), "total" (M,). H_t defaults to H(w). With K = 1
+    there is no ambiguity to resolve: ΔH = 0 exactly (Ĥ = H_t).
+    """
+    w = check_weights(w)
+    q = np.asarray(q, float)
+    T = np.asarray(T_cands, float).reshape(-1, 4, 4)
+    if q.shape != (len(w), len(T)):
+        raise PlanningInputError(f"q_ver must be (K, M) = ({len(w)}, {len(T)}), got {q.shape}")
+    H_t = entropy(w) if H_t is None else float(H_t)
+    q_bar = expected_verification_gain(w, q)
+    w_plus, w_minus = conditional_weights(w, q, cfg.eps)
+    if len(w) == 1:
+        H_hat = np.full(len(T), H_t)
+    else:
+        H_hat = q_bar * entropy(w_plus) + (1.0 - q_bar) * entropy(w_minus)
+    delta_H = disambiguation_gain(H_t, H_hat)
+    c_move = motion_cost(T_cur, T, cfg).reshape(-1)
+    return {"q_ver": q, "q_bar": q_bar, "w_plus": w_plus, "w_minus": w_minus, "H_hat": H_hat,
+            "delta_H": delta_H, "c_move": c_move, "total": nbv_score(delta_H, q_bar, c_move, cfg.w_c)}
+
+
+def select_next_best_view(q: np.ndarray, w: np.ndarray, T_cur: np.ndarray, T_cands: np.ndarray,
+                          cfg: PlannerConfig, H_t: float | None = None, feasible: np.ndarray | None = None
+                          ) -> tuple[int, dict[str, np.ndarray]]:
+    """v* = argmax_{v ∈ V_t} [ΔH(v) + q̄(v) − w_c c_move(v)]; returns (index into T_cands, scores).
+
+    feasible: optional (M,) bool mask of V_t within T_cands (default: all feasible); infeasible
+    candidates get total = −inf in the returned scores. Ties go to the lowest index. Raises
+    UnreachableViewError when V_t is empty.
+    """
+    scores = nbv_scores(q, w, T_cur, T_cands, cfg, H_t)
+    total = scores["total"].copy()
+    if feasible is not None:
+        f = np.asarray(feasible, bool).reshape(-1)
+        if f.shape != total.shape:
+            raise PlanningInputError(f"feasible mask must be ({len(total)},), got {f.shape}")
+        total[~f] = -np.inf
+        scores["total"] = total
+    if len(total) == 0 or not np.any(np.isfinite(total)):
+        raise UnreachableViewError(
+            "no feasible candidate view (V_t is empty): the checker rejected every camera pose; "
+            "check the target centroid, the candidate radius r / min elevation, or the robot's workspace")
+    return int(np.argmax(total)), scores
+
+
+# ----------------------------------------------------------------------------------------------
+# Planner
+# ----------------------------------------------------------------------------------------------
+
+#: Extra termination reasons of :class:`ViewPlanner` beyond "verified" / "budget".
+REASON_NO_AFFORDANCE = "no_affordance"
+REASON_NO_FEASIBLE_VIEW = "no_feasible_view"
+
+
+@dataclass
+class PlanDecision:
+    """Output of one :meth:`ViewPlanner.plan` step.
+
+    terminate / reason: stop the NBV loop and why ("verified", "budget", "no_affordance" when
+    A^(k*) is empty, "no_feasible_view" when V_t is empty), or (False, None).
+    r_t, H_t, k_star: unverified ratio, hypothesis entropy and best hypothesis at step t.
+    S, U: per-hypothesis (|A^(k)|,) bool masks; A^ver = S[k_star] guides the grasp.
+    candidates: (|V|, 4, 4) all candidates (None when terminated before sampling);
+    feasible: (|V_t|,) indices of V_t into candidates; reach: ReachResult per candidate.
+    next_index / next_view: chosen v* (index into candidates, (4, 4) T_base_cam) or None.
+    scores: NBV terms over V_t (see :func:`nbv_scores`) plus "candidate_index" (|V_t|,).
+    timings: seconds for "verification", "feasibility", "view_scoring".
+    message: human-readable note (e.g. the fix hint when no view is feasible).
+    """
+
+    t: int
+    terminate: bool
+    reason: str | None
+    r_t: float
+    H_t: float
+    k_star: int
+    S: list[np.ndarray]
+    U: list[np.ndarray]
+    candidates: np.ndarray | None = None
+    feasible: np.ndarray | None = None
+    reach: list[ReachResult] = field(default_factory=list)
+    next_index: int | None = None
+    next_view: np.ndarray | None = None
+    scores: dict[str, np.ndarray] | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+    message: str = ""
+
+    @property
+    def n_candidates(self) -> int:
+        """|V|, or 0 when no candidates were sampled."""
+        return 0 if self.candidates is None else len(self.candidates)
+
+    @property
+    def n_feasible(self) -> int:
+        """|V_t|, or 0 when no candidates were sampled."""
+        return 0 if self.feasible is None else len(self.feasible)
+
+    def chosen_scores(self) -> dict[str, float | list[float]] | None:
+        """Score breakdown of v* (q_ver per hypothesis, q̄, ΔH, c_move, total), or None."""
+        if self.scores is None or self.next_index is None:
+            return None
+        j = int(np.nonzero(self.scores["candidate_index"] == self.next_index)[0][0])
+        return {"q_ver": self.scores["q_ver"][:, j].tolist(), "q_bar": float(self.scores["q_bar"][j]),
+                "delta_H": float(self.scores["delta_H"][j]), "H_hat": float(self.scores["H_hat"][j]),
+                "c_move": float(self.scores["c_move"][j]), "total": float(self.scores["total"][j])}
+
+    def to_dict(self) -> dict:
+        """JSON-able summary for the episode trace (no per-candidate arrays)."""
+        return {
+            "t": self.t, "terminate": self.terminate, "reason": self.reason, "r_t": self.r_t, "H_t": self.H_t,
+            "k_star": self.k_star, "n_verified": [int(s.sum()) for s in self.S],
+            "n_unverified": [int(u.sum()) for u in self.U], "n_candidates": self.n_candidates,
+            "n_feasible": self.n_feasible, "feasibility": feasibility_summary(self.reach),
+            "next_index": self.next_index,
+            "next_view": None if self.next_view is None else self.next_view.tolist(),
+            "chosen": self.chosen_scores(), "timings": dict(self.timings), "message": self.message,
+        }
+
+
+class ViewPlanner:
+    """ATAP's affordance-targeted NBV planner: verify → terminate? → V → V_t → v*.
+
+    Stateless between calls apart from its config; the episode layer passes everything per step.
+    """
+
+    method_id = "atap"
+
+    def __init__(self, cfg: PlannerConfig | None = None) -> None:
+        self.cfg = PlannerConfig() if cfg is None else cfg
+
+    def plan(self, hypotheses: Sequence[Hypothesis], weights: np.ndarray, frames: Sequence[Observation],
+             boxes: Sequence[Box], target_centroid: np.ndarray, checker: ReachabilityChecker, t: int,
+             T_base_cam: np.ndarray | None = None, K: np.ndarray | None = None,
+             image_shape: tuple[int, int] | None = None, H_t: float | None = None) -> PlanDecision:
+        """One planning step at view count t.
+
+        hypotheses: K registration hypotheses h_k (affordance_points A^(k)_t, completion mesh);
+        weights: (K,) w_k; frames: frames acquired up to t (≥ 1); boxes: occluder boxes B_t;
+        target_centroid: (3,) centre of the candidate sphere; checker: reachability of camera poses;
+        T_base_cam / K / image_shape: current camera pose v_t, intrinsics (3, 3) and (H, W) of the
+        camera that will take the next frame (default: those of the latest frame); H_t: hypothesis
+        entropy (default H(w)).
+        """
+        cfg = self.cfg
+        if len(hypotheses) == 0:
+            raise PlanningInputError("no hypotheses: run registration first (K >= 1 hypotheses are needed)")
+        if len(frames) == 0:
+            raise PlanningInputError("no frames: pass at least the initial observation")
+        w = check_weights(weights)
+        if len(w) != len(hypotheses):
+            raise PlanningInputError(f"{len(w)} weights for {len(hypotheses)} hypotheses; pass one weight per hypothesis")
+        last = frames[-1]
+        T_cur = np.asarray(last.T_base_cam if T_base_cam is None else T_base_cam, float)
+        K_cam = np.asarray(last.K if K is None else K, float)
+        shape = tuple(last.shape if image_shape is None else image_shape)
+        H = entropy(w) if H_t is None else float(H_t)
+        timings = {"verification": 0.0, "feasibility": 0.0, "view_scoring": 0.0}
+
+        t0 = time.perf_counter()
+        parts = [partition_affordance(h, frames, cfg.eps_d) for h in hypotheses]
+        S, U = [p[0] for p in parts], [p[1] for p in parts]
+        r_t, k_star = unverified_ratio(S, U, w, cfg.eps)
+        timings["verification"] = time.perf_counter() - t0
+
+        dec = PlanDecision(t=int(t), terminate=False, reason=None, r_t=r_t, H_t=H, k_star=k_star, S=S, U=U,
+                           timings=timings)
+        if len(S[k_star]) == 0:   # r_t = 0 by the formula, but nothing was verified: do not call it "verified"
+            dec.terminate, dec.reason = True, REASON_NO_AFFORDANCE
+            dec.message = ("A^(k*) is empty: no point reaches the affordance threshold gamma, so there is nothing "
+                           "to verify or look for; check the affordance predictor / gamma")
+            return dec
+        stop, reason = should_terminate(r_t, H, t, cfg)
+        if stop:
+            dec.terminate, dec.reason = True, reason
+            return dec
+
+        t0 = time.perf_counter()
+        cands = view_candidates(target_centroid, cfg)
+        feas, reach = feasible_views(cands, checker)
+        timings["feasibility"] = time.perf_counter() - t0
+        dec.candidates, dec.feasible, dec.reach = cands, feas, reach
+        if len(feas) == 0:
+            dec.terminate, dec.reason = True, REASON_NO_FEASIBLE_VIEW
+            dec.message = (f"none of {len(cands)} candidates is reachable {feasibility_summary(reach)}; check the "
+                           "target centroid, radius r / min elevation, or the robot workspace")
+            return dec
+
+        t0 = time.perf_counter()
+        T_feas = cands[feas]
+        counts = count_visible_unverified(hypotheses, U, boxes, T_feas, K_cam, shape, cfg)
+        q = q_ver(counts, np.array([len(h.affordance_points) for h in hypotheses]), cfg.eps)
+        j, scores = select_next_best_view(q, w, T_cur, T_feas, cfg, H)
+        timings["view_scoring"] = time.perf_counter() - t0
+        scores["candidate_index"] = feas
+        dec.scores, dec.next_index, dec.next_view = scores, int(feas[j]), cands[feas[j]].copy()
+        return dec

@@ -1,0 +1,62 @@
+"""Multi-view depth-consistency verification: A^(k) = S^(k) ∪ U^(k) (paper Sec. IV.C)."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from atap.geometry.camera import project_to_pixels
+from atap.observation import Observation
+from atap.perception.types import Hypothesis
+from atap.planning.config import PlanningInputError
+
+
+def _as_points(points: np.ndarray, name: str = "points") -> np.ndarray:
+    p = np.asarray(points, float)
+    if p.size == 0:
+        return p.reshape(0, 3)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise PlanningInputError(f"{name} must be an (N, 3) array, got shape {p.shape}")
+    return p
+
+
+def depth_consistent(points: np.ndarray, frame: Observation, eps_d: float) -> np.ndarray:
+    """(N,) bool: point's valid projection into ``frame`` satisfies |z_proj − D(u, v)| <= ε_d.
+
+    points: (N, 3) base frame. A projection is valid when in front of the camera, inside the image
+    and the pixel's depth D(u, v) is finite and > 0 (NaN never verifies).
+    """
+    p = _as_points(points)
+    if len(p) == 0:
+        return np.zeros(0, bool)
+    depth = np.asarray(frame.depth)
+    vu, z, inside = project_to_pixels(p, np.asarray(frame.K, float), np.asarray(frame.T_base_cam, float),
+                                      depth.shape)
+    D = depth[vu[:, 0], vu[:, 1]].astype(float)
+    with np.errstate(invalid="ignore"):
+        valid = inside & np.isfinite(D) & (D > 0)
+        return valid & (np.abs(z - D) <= eps_d)
+
+
+def verify_points(points: np.ndarray, frames: Sequence[Observation], eps_d: float) -> np.ndarray:
+    """(N,) bool: verified in at least one acquired frame (∃ frame: |z_proj − D(u, v)| <= ε_d).
+
+    points: (N, 3) base frame; frames: the frames acquired up to step t. Vectorised per frame.
+    """
+    p = _as_points(points)
+    out = np.zeros(len(p), bool)
+    for f in frames:
+        out |= depth_consistent(p, f, eps_d)
+    return out
+
+
+def partition_affordance(hypothesis: Hypothesis, frames: Sequence[Observation], eps_d: float
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """(S, U) masks (|A^(k)|,) over ``hypothesis.affordance_points`` A^(k)_t.
+
+    S^(k)_t: verified points; U^(k)_t = A^(k)_t \\ S^(k)_t.
+    """
+    A = _as_points(hypothesis.affordance_points, "hypothesis.affordance_points")
+    S = verify_points(A, frames, eps_d)
+    return S, ~S

@@ -1,0 +1,247 @@
+"""Mask providers: simulator segmentation and geometric segmentation on ray-cast depth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from atap.errors import ConfigError, InvalidObservationError, PerceptionError
+from atap.geometry.camera import intrinsics_from_fov
+from atap.geometry.raycast import RayScene, box_mesh
+from atap.geometry.transforms import look_at
+from atap.observation import Observation, SimExtras
+from atap.perception.masks import (
+    GeometricSegmenter,
+    MaskProvider,
+    SimSegmentationMasks,
+    cluster_extents,
+    make_mask_provider,
+    size_plausibility,
+)
+from atap.perception.types import TaskSpec
+
+MUG = TaskSpec("mug", "handle", "mug-pour")
+KNIFE = TaskSpec("knife", "handle", "knife-cut")
+SHAPE = (192, 256)
+
+# Scene: table top at z = 0, a mug-sized cylinder and a knife-sized flat box on it.
+TABLE = box_mesh(np.array([0.45, 0.0, -0.025]), np.array([0.8, 1.0, 0.05]))
+_cyl = trimesh.creation.cylinder(radius=0.04, height=0.10, sections=48)
+CYLINDER = (np.asarray(_cyl.vertices) + [0.50, 0.10, 0.05], np.asarray(_cyl.faces))
+KNIFE_BOX = box_mesh(np.array([0.45, -0.10, 0.01]), np.array([0.22, 0.025, 0.02]))
+
+
+def render(meshes, eye, target, shape=SHAPE, hfov=70.0):
+    """Ray-cast depth (H, W) and per-mesh GT masks (list of (H, W) bool) for a pinhole camera."""
+    h, w = shape
+    K = intrinsics_from_fov(w, h, hfov)
+    T = look_at(np.asarray(eye, float), np.asarray(target, float))
+    v, u = np.mgrid[0:h, 0:w]
+    d_cam = np.stack([(u + 0.5 - K[0, 2]) / K[0, 0], (v + 0.5 - K[1, 2]) / K[1, 1], np.ones((h, w))], -1).reshape(-1, 3)
+    d_cam /= np.linalg.norm(d_cam, axis=1, keepdims=True)
+    d_base = d_cam @ T[:3, :3].T
+    origins = np.broadcast_to(T[:3, 3], d_base.shape)
+
+    def cast(ms):
+        scene = RayScene()
+        for m in ms:
+            scene.add_mesh(*m)
+        return scene.hit_distance(origins, d_base)
+
+    t = cast(meshes)
+    depth = np.where(np.isfinite(t), t * d_cam[:, 2], np.nan).reshape(h, w).astype(np.float32)
+    with np.errstate(invalid="ignore"):
+        gts = [(np.isfinite(ti) & (np.abs(ti - t) < 1e-5)).reshape(h, w) for ti in (cast([m]) for m in meshes)]
+    obs = Observation(rgb=np.zeros((h, w, 3), np.uint8), depth=depth, K=K, T_base_cam=T)
+    return obs, gts
+
+
+def iou(a, b):
+    return (a & b).sum() / max((a | b).sum(), 1)
+
+
+@pytest.fixture(scope="module")
+def oblique():
+    return render([TABLE, CYLINDER, KNIFE_BOX], eye=(0.05, 0.0, 0.45), target=(0.47, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def side():
+    return render([TABLE, CYLINDER, KNIFE_BOX], eye=(0.50, -0.35, 0.40), target=(0.47, 0.0, 0.0))
+
+
+# --- geometric ---------------------------------------------------------------------------------
+
+def _match(masks, gt_obj):
+    """Best IoU of any mask in ``masks`` with the GT object mask."""
+    return max(iou(m, gt_obj) for m in masks)
+
+
+@pytest.mark.parametrize("view", ["oblique", "side"])
+def test_geometric_recovers_both_objects_and_excludes_table(view, request):
+    obs, (gt_table, gt_cyl, gt_knife) = request.getfixturevalue(view)
+    assert gt_cyl.sum() > 300 and gt_knife.sum() > 150  # the scene is really in view
+    sm = GeometricSegmenter().masks(obs, MUG)
+    allm = [sm.target] + sm.others
+    assert iou(sm.target, gt_cyl) >= 0.9
+    assert _match(sm.others, gt_knife) >= 0.9
+    assert len(sm.others) == 1
+    union = np.logical_or.reduce(allm)
+    assert (union & gt_table).sum() <= 0.01 * gt_table.sum()
+
+
+def test_geometric_robust_to_noise_and_dropouts(oblique):
+    obs, (gt_table, gt_cyl, gt_knife) = oblique
+    rng = np.random.default_rng(0)
+    d = obs.depth + rng.normal(0.0, 0.001, obs.depth.shape).astype(np.float32)  # 1 mm noise
+    d[rng.random(d.shape) < 0.05] = np.nan                                      # 5 % dropouts
+    noisy = Observation(rgb=obs.rgb, depth=d, K=obs.K, T_base_cam=obs.T_base_cam)
+    valid = np.isfinite(d)
+    sm = GeometricSegmenter().masks(noisy, KNIFE)
+    assert iou(sm.target, gt_knife & valid) >= 0.9
+    assert len(sm.others) == 1 and iou(sm.others[0], gt_cyl & valid) >= 0.9
+    assert not ((sm.target | sm.others[0]) & gt_table).any()
+
+
+def test_geometric_default_scorer_follows_category(oblique):
+    obs, (_, gt_cyl, gt_knife) = oblique
+    assert iou(GeometricSegmenter().masks(obs, KNIFE).target, gt_knife) >= 0.9
+    assert iou(GeometricSegmenter().masks(obs, MUG).target, gt_cyl) >= 0.9
+
+
+def test_geometric_injected_scorer(oblique):
+    obs, (_, gt_cyl, gt_knife) = oblique
+    seen = []
+
+    def flattest(points):
+        seen.append(points.shape)
+        return -float(np.ptp(points[:, 2]))
+
+    sm = make_mask_provider("geometric", score_fn=flattest).masks(obs, MUG)
+    assert iou(sm.target, gt_knife) >= 0.9            # the scorer overrides the category prior
+    assert len(seen) == 2 and all(s[1] == 3 for s in seen)
+    # min_score: nothing qualifies -> empty target, both objects are "others"
+    sm = GeometricSegmenter(score_fn=lambda p: 0.0, min_score=1.0).masks(obs, MUG)
+    assert not sm.target.any() and len(sm.others) == 2
+
+
+def test_geometric_tracks_target_across_views(oblique, side):
+    seg = GeometricSegmenter(score_fn=lambda p: -float(np.ptp(p[:, 2])))  # picks the knife first
+    assert iou(seg.masks(oblique[0], MUG).target, oblique[1][2]) >= 0.9
+    assert iou(seg.masks(side[0], MUG).target, side[1][2]) >= 0.9    # tracked, still the knife
+    seg.reset()
+    seg.score_fn = None
+    assert iou(seg.masks(side[0], MUG).target, side[1][1]) >= 0.9   # scored afresh: the mug
+
+
+def test_geometric_deterministic(oblique):
+    a = GeometricSegmenter().masks(oblique[0], MUG)
+    b = GeometricSegmenter().masks(oblique[0], MUG)
+    assert np.array_equal(a.target, b.target)
+    assert all(np.array_equal(x, y) for x, y in zip(a.others, b.others))
+
+
+def test_geometric_empty_table_and_bad_depth():
+    obs, _ = render([TABLE], eye=(0.05, 0.0, 0.45), target=(0.47, 0.0, 0.0))
+    sm = GeometricSegmenter().masks(obs, MUG)
+    assert not sm.target.any() and sm.others == []
+    nan = Observation(rgb=obs.rgb, depth=np.full(SHAPE, np.nan, np.float32), K=obs.K, T_base_cam=obs.T_base_cam)
+    with pytest.raises(InvalidObservationError, match="no valid pixel"):
+        GeometricSegmenter().masks(nan, MUG)
+
+
+def test_geometric_needs_horizontal_plane():
+    wall = box_mesh(np.array([1.0, 0.0, 0.3]), np.array([0.05, 2.0, 2.0]))  # vertical wall, no table
+    obs, _ = render([wall], eye=(0.3, 0.0, 0.3), target=(1.0, 0.0, 0.3))
+    with pytest.raises(PerceptionError, match="support plane"):
+        GeometricSegmenter().masks(obs, MUG)
+    sm = GeometricSegmenter(require_plane=False).masks(obs, MUG)  # the wall is then one cluster
+    assert len(sm.others) + int(sm.target.any()) == 1
+
+
+def test_size_prior_features():
+    rng = np.random.default_rng(0)
+    p = rng.uniform([-0.11, -0.0125, 0.0], [0.11, 0.0125, 0.02], size=(2000, 3))
+    np.testing.assert_allclose(cluster_extents(p, support_z=0.0), [0.22, 0.025, 0.02], atol=2e-3)
+    assert size_plausibility(p, "knife", 0.0) == pytest.approx(1.0)
+    assert size_plausibility(p, "mug", 0.0) < 0.01
+    assert 0 < size_plausibility(p, "no-such-category", 0.0) <= 1
+
+
+# --- sim ---------------------------------------------------------------------------------------
+
+def _sim_obs(seg, labels):
+    h, w = seg.shape
+    return Observation(rgb=np.zeros((h, w, 3), np.uint8), depth=np.ones((h, w), np.float32),
+                       K=intrinsics_from_fov(w, h, 90.0), T_base_cam=np.eye(4),
+                       sim=SimExtras(segmentation=seg.astype(np.int32), labels=labels))
+
+
+LABELS = {0: "table", 1: "robot", 3: "mug", 4: "mug", 5: "box", 6: "support", 7: "knife"}
+
+
+def test_sim_picks_largest_and_tracks():
+    seg = np.full((20, 30), 0)
+    seg[2:6, 2:6] = 3            # mug 3: 16 px
+    seg[10:18, 10:18] = 4        # mug 4: 64 px -> target
+    seg[0:3, 20:30] = 5          # box
+    seg[15:20, 25:30] = 6        # support (excluded)
+    seg[19, 0:5] = 1             # robot (excluded)
+    seg[5:7, 20:22] = 9          # unlabelled body (ignored)
+    prov = SimSegmentationMasks()
+    sm = prov.masks(_sim_obs(seg, LABELS), MUG)
+    assert prov.target_id == 4 and np.array_equal(sm.target, seg == 4)
+    assert sm.other_labels == ["mug", "box"]
+    assert np.array_equal(sm.others[0], seg == 3) and np.array_equal(sm.others[1], seg == 5)
+    # Later frame: mug 3 now larger, but the target stays body 4.
+    seg2 = np.full((20, 30), 0)
+    seg2[0:15, 0:15] = 3
+    seg2[16:18, 16:18] = 4
+    sm2 = prov.masks(_sim_obs(seg2, LABELS), MUG)
+    assert prov.target_id == 4 and sm2.target.sum() == 4
+    # Target fully hidden: empty target mask, identity kept.
+    seg3 = np.where(seg2 == 4, 0, seg2)
+    sm3 = prov.masks(_sim_obs(seg3, LABELS), MUG)
+    assert not sm3.target.any() and prov.target_id == 4 and sm3.other_labels == ["mug"]
+    prov.reset()
+    assert prov.masks(_sim_obs(seg2, LABELS), MUG).target.sum() == 225 and prov.target_id == 3
+
+
+def test_sim_not_visible_then_found_and_link_bits():
+    prov = SimSegmentationMasks()
+    seg = np.full((10, 10), -1)
+    seg[0:5, 0:5] = 5
+    sm = prov.masks(_sim_obs(seg, LABELS), KNIFE)
+    assert not sm.target.any() and prov.target_id is None and sm.other_labels == ["box"]
+    seg[6:9, 6:9] = 7 + (2 << 24)  # PyBullet object+link encoding
+    sm = prov.masks(_sim_obs(seg, LABELS), KNIFE)
+    assert prov.target_id == 7 and sm.target.sum() == 9
+    assert prov.masks(_sim_obs(seg, LABELS), MUG).target.sum() == 0  # new category: re-chosen
+    assert prov.target_id is None
+
+
+def test_sim_errors_and_registry():
+    obs = Observation(rgb=np.zeros((4, 4, 3), np.uint8), depth=np.ones((4, 4), np.float32),
+                      K=intrinsics_from_fov(4, 4, 90.0), T_base_cam=np.eye(4))
+    with pytest.raises(PerceptionError, match="geometric"):
+        SimSegmentationMasks().masks(obs, MUG)
+    assert isinstance(make_mask_provider("sim"), MaskProvider)
+    assert isinstance(make_mask_provider("geometric", cluster_eps=0.02), MaskProvider)
+    with pytest.raises(ConfigError, match="sim"):
+        make_mask_provider("sam2")
+    with pytest.raises(ConfigError, match="unknown GeometricSegmenter option"):
+        make_mask_provider("geometric", eps=0.02)
+    with pytest.raises(ConfigError):
+        GeometricSegmenter(voxel_size=0.0)
+
+
+def test_perception_never_imports_sim():
+    import pathlib
+
+    import atap.perception.masks as m
+    import atap.perception.task as t
+
+    for mod in (m, t):
+        src = pathlib.Path(mod.__file__).read_text()
+        assert "atap.sim" not in src and "from atap import sim" not in src
