@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atap.errors import ConfigError, PerceptionError
+from atap.errors import ConfigError, InvalidObservationError, PerceptionError
 from atap.geometry.sampling import voxel_downsample
 from atap.grasping import (AntipodalConfig, AntipodalGraspGenerator, GraspCandidate, GraspGenerator,
                            friction_cone_ok, make_grasp_generator, points_in_gripper)
@@ -246,6 +246,23 @@ def test_deterministic_given_rng():
         assert x.quality == y.quality
 
 
+def test_grasp_depth_and_camera_side_preference():
+    P = make_box_cloud(rng=np.random.default_rng(1))
+    out = AntipodalGraspGenerator(AntipodalConfig(grasp_depths=(-0.01,))).generate(P, None, np.random.default_rng(0))
+    assert len(out) > 0
+    for c in out[:20]:  # the contact midpoint sits 1 cm deeper than the frame origin (toward the palm)
+        mid_local = (c.contacts.mean(axis=0) - c.center) @ c.T_base_grasp[:3, :3]
+        np.testing.assert_allclose(mid_local, [0.0, 0.0, -0.01], atol=1e-9)
+    cam = np.array([[0.6, 0.0, 0.05]])  # a camera on the +x side, at box height
+    gen = AntipodalGraspGenerator(AntipodalConfig(camera_approach_weight=3.0))
+    side = gen.generate(P, None, np.random.default_rng(0), camera_positions=cam)
+    top = AntipodalGraspGenerator().generate(P, None, np.random.default_rng(0))
+    # among grasps closing along y (whose approach may point along x), approaches come from the camera side
+    ax_side = np.mean([c.approach[0] for c in side if abs(c.closing_axis[1]) > 0.9])
+    ax_top = np.mean([c.approach[0] for c in top if abs(c.closing_axis[1]) > 0.9])
+    assert ax_side < -0.5 and abs(ax_top) < 0.2
+
+
 def test_camera_view_ids_orient_normals():
     from atap.grasping import orient_normals
     pts = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
@@ -259,6 +276,13 @@ def test_camera_view_ids_orient_normals():
     cams = np.array([[0.4, 0.0, 0.4], [-0.4, 0.0, 0.4], [0.0, 0.4, 0.4], [0.0, -0.4, 0.4]])
     got = AntipodalGraspGenerator().generate(P, None, np.random.default_rng(0), camera_positions=cams)
     assert len(got) > 0
+    vids = np.argmin(np.linalg.norm(P[:, None] - cams[None], axis=2), axis=1)
+    got2 = AntipodalGraspGenerator().generate(P, None, np.random.default_rng(0), camera_positions=cams,
+                                              view_ids=vids)
+    assert len(got2) > 0
+    with pytest.raises(ConfigError, match="view_ids"):
+        AntipodalGraspGenerator().generate(P, None, np.random.default_rng(0), camera_positions=cams,
+                                           view_ids=vids[:10])
 
 
 def test_errors_and_registry():
@@ -277,6 +301,8 @@ def test_errors_and_registry():
         AntipodalConfig(max_opening=0.1)
     with pytest.raises(ConfigError):
         AntipodalConfig(quality_weights=(0.5, 0.5, 0.5))
+    with pytest.raises(InvalidObservationError):
+        gen.generate(np.zeros((50, 2)), None, np.random.default_rng(0))
     with pytest.raises(ConfigError, match="Generator"):
         gen.generate(make_box_cloud(), None, 0)
     assert AntipodalConfig.from_dict(AntipodalConfig().to_dict()) == AntipodalConfig()

@@ -55,7 +55,8 @@ def test_empty_affordance_terms_are_zero_and_reported():
         assert [r.terms["s"] for r in ranked] == [0.9, 0.7, 0.5]
         for r in ranked:
             assert r.terms["phi_cen"] == 0.0 and r.terms["phi_near"] == 0.0
-            assert r.terms["affordance_empty"] is True and r.terms["d_cen"] is None
+            assert r.terms["affordance_empty"] is True and np.isnan(r.terms["d_cen"])
+            assert all(isinstance(float(v), float) for v in r.terms.values())
             assert r.Q == pytest.approx(0.6 * r.terms["s"])
     assert phi_cen(np.zeros((2, 3)), np.zeros((0, 3))).tolist() == [0.0, 0.0]
     assert phi_near(np.zeros((2, 3)), np.zeros((0, 3))).tolist() == [0.0, 0.0]
@@ -99,7 +100,7 @@ def test_feasible_fn_skips_infeasible_top(mug_grasps):
 
     got, info = rank_grasps_with_info(out, A, RankingConfig(top_k=1), feasible)
     assert len(got) == 1 and got[0].candidate is second
-    assert got[0].terms["rank_by_Q"] == 1 and got[0].terms["feasibility"] == "ok"
+    assert got[0].terms["rank_by_Q"] == 1 and got[0].terms["feasibility_checked"] is True
     assert len(calls) == 2 and info["n_infeasible"] == 1    # lazy: stops after the first feasible one
 
     def reach(T):

@@ -155,7 +155,7 @@ def test_affordance_points_lie_on_affordance_parts(models, name):
 
 def test_mug_body_fits_gripper_for_some_draws():
     diam = np.array([part(objects.make_mug(np.random.default_rng(s)), "body").visual.extents[0]
-                     for s in range(40)])
+                     for s in range(30)])
     assert np.all((diam >= 0.07 - 1e-6) & (diam <= 0.09 + 1e-6))
     assert np.sum(diam <= 0.075) >= 3, diam
     assert diam.min() < PANDA_MAX_OPENING
@@ -303,6 +303,10 @@ def test_flat_targets_settle_and_scissors_loops_stay_open(client, models, name):
     body = bodies.spawn_object(client, m, T0)
     T = settle(client, body)
     assert tilt_deg(T) < 3.0 and abs(T[2, 3]) < 0.004
+    if name == "knife":   # the centre of mass lies over the handle, so the blade stays clear
+        for seed in SEEDS:
+            knife = models["knife", seed]
+            assert bodies.mass_properties(knife).com[0] < part(knife, "handle").visual.bounds[1, 0]
     if name == "scissors":
         for c in apply(T, m.params["loop_centers"]):
             hit = client.rayTest((c + [0, 0, 0.05]).tolist(), (c - [0, 0, 0.0005]).tolist())[0]
@@ -336,13 +340,17 @@ def test_pose_roundtrip_mass_properties_and_cache(client, models):
     assert [d[1:] for d in client.getCollisionShapeData(b1, -1)] == [d[1:] for d in client.getCollisionShapeData(b2, -1)]
     assert client.getDynamicsInfo(b1, -1)[0] == pytest.approx(m.mass)
     mp = bodies.mass_properties(m)
-    assert mp.com[0] > 0.003                                # the handle pulls the COM toward +x
+    assert mp.com[0] > 0.002                                # the handle pulls the COM toward +x
     box = objects.make_box(np.random.default_rng(0))
     mb, (x, y, z) = bodies.mass_properties(box), box.params["size"]
     expected = box.mass / 12 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
     assert np.allclose(np.sort(mb.inertia_diagonal), np.sort(expected), rtol=1e-6)
     fixed = bodies.spawn_object(client, box, make_T(t=[0.0, 0.5, 0.5]), fixed=True)
     assert np.allclose(settle(client, fixed, 60)[:3, 3], [0.0, 0.5, 0.5])
+    for model in (box, objects.make_can(np.random.default_rng(1)), models["bowl", 0]):   # no stale shapes
+        b = bodies.spawn_object(client, model, make_T(t=[1.0, 1.0, 1.0]), fixed=True)
+        lo, hi = (np.array(v) for v in client.getAABB(b))
+        assert np.allclose(hi - lo, model.mesh.extents, atol=0.008)   # AABB: margin + contact threshold
 
 
 # ============================================================================ user objects

@@ -84,12 +84,13 @@ def _hypothesis_summary(h, w: float) -> dict:
 class Session:
     """One episode of the ATAP loop for a parsed task. Create it with :meth:`ATAP.start`."""
 
-    def __init__(self, config: ATAPConfig, task: TaskSpec, robot, view_policy=None):
+    def __init__(self, config: ATAPConfig, task: TaskSpec, robot, view_policy=None, mask_provider=None):
         self.config = config
         self.task = task
         self.robot = robot
         self.rng = np.random.default_rng(config.seed)
-        self.masks = make_mask_provider(config.mask_provider)
+        self.masks = mask_provider if mask_provider is not None else make_mask_provider(config.mask_provider)
+        self.masks.reset()
         self.perception = PerceptionPipeline(config.perception)
         self.view_policy = view_policy if view_policy is not None else ViewPlanner(config.planner)
         self.grasp_generator = make_grasp_generator(config.grasp_generator, **config.antipodal.to_dict())
@@ -234,16 +235,21 @@ class Session:
 class ATAP:
     """Factory of sessions: holds the config, the robot model and the task parser."""
 
-    def __init__(self, config: ATAPConfig | None = None, robot: ReachabilityChecker | None = None, view_policy=None):
+    def __init__(self, config: ATAPConfig | None = None, robot: ReachabilityChecker | None = None, view_policy=None,
+                 mask_provider=None):
+        """robot: reachability model (camera poses; optionally grasps via check_grasp_pose), default
+        AnyPose (recorded in the trace). view_policy: replaces the ATAP NBV planner (baselines).
+        mask_provider: replaces the one named by config.mask_provider."""
         self.config = config or ATAPConfig()
         self.robot = robot if robot is not None else AnyPose()
         self.view_policy = view_policy
+        self.mask_provider = mask_provider
         self.parser = make_task_parser(self.config.task_parser)
 
     def start(self, instruction: str, obs0: Observation | None = None) -> Session:
         """Parse the instruction once (paper: one VLM query at episode start) and ingest obs0."""
         task = self.parser.parse(instruction, None if obs0 is None else obs0.rgb)
-        session = Session(self.config, task, self.robot, self.view_policy)
+        session = Session(self.config, task, self.robot, self.view_policy, self.mask_provider)
         if obs0 is not None:
             session.add_observation(obs0)
         return session

@@ -67,9 +67,11 @@ class EpisodeResult:
     timings: dict
     trace: list[dict] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    session: object = field(default=None, repr=False, compare=False)
+    """The live Session (frames, perception state, last plan) for reports; not serialised."""
 
     def to_dict(self, with_trace: bool = True) -> dict:
-        d = dict(self.__dict__)
+        d = {k: v for k, v in self.__dict__.items() if k != "session"}
         if not with_trace:
             d.pop("trace")
         return d
@@ -155,4 +157,4 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
         fgs=bool(outcome.fgs) if outcome else False, steps=len(poses) - 1, o_aff=float(scene.o_aff),
         failure_stage=stage, failure_reason=reason, affordance_visibility=vis,
         grasp=decision.to_dict() if decision is not None else {}, execution=outcome.to_dict() if outcome else {},
-        timings=timings, trace=trace, notes=notes)
+        timings=timings, trace=trace, notes=notes, session=session)

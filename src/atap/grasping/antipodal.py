@@ -36,7 +36,7 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
-from atap.errors import ConfigError, PerceptionError
+from atap.errors import ConfigError, InvalidObservationError, PerceptionError
 from atap.geometry.sampling import voxel_downsample
 from atap.grasping.config import AntipodalConfig
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_min_height
@@ -213,7 +213,8 @@ def grasp_frames(origins: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarra
 def _finite_points(a, name: str) -> np.ndarray:
     P = np.asarray(a, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3:
-        raise PerceptionError(f"{name} must be an (N, 3) array of base-frame points, got shape {P.shape}")
+        raise InvalidObservationError(f"{name} must be an (N, 3) array of base-frame points (m), got shape "
+                                      f"{P.shape}; reshape with .reshape(-1, 3)")
     return P
 
 
@@ -264,7 +265,8 @@ class AntipodalGraspGenerator:
         scene_points (M, 3) | None: other observed points (objects, table) for collision only.
         camera_positions (C, 3) / view_ids (N,): optional, for normal orientation and approach preference.
         Returns [] when no pair survives; :meth:`generate_with_info` says at which stage.
-        Raises PerceptionError when fewer than ``min_target_points`` valid points are given.
+        Raises PerceptionError when fewer than ``min_target_points`` finite points are given,
+        InvalidObservationError for arrays that are not (N, 3), ConfigError for a bad rng / view_ids.
         """
         return self.generate_with_info(target_points, scene_points, rng, camera_positions=camera_positions,
                                        view_ids=view_ids)[0]

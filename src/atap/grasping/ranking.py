@@ -67,8 +67,9 @@ def grasp_score_Q(s, phi_cen_, phi_near_, lambdas: tuple[float, float, float] = 
 
 
 class RankedGrasp(NamedTuple):
-    """One ranked grasp: (candidate, Q, terms). terms: s, phi_cen, phi_near, d_cen, d_near (m, None when
-    A_ver is empty), affordance_empty, rank_by_Q (0-based before feasibility), feasibility reason."""
+    """One ranked grasp: (candidate, Q, terms). terms (all float()-able): s, phi_cen, phi_near,
+    d_cen, d_near (m; nan when A_ver is empty), affordance_empty (bool), rank_by_Q (0-based position
+    before the feasibility filter), feasibility_checked (bool: feasible_fn accepted it)."""
 
     candidate: GraspCandidate
     Q: float
@@ -84,7 +85,9 @@ def rank_grasps(candidates: list[GraspCandidate], affordance_points: np.ndarray 
 
     candidates: G grasps; affordance_points: A_ver (M, 3) in the base frame (None/empty → φ = 0).
     feasible_fn(T_base_grasp (4, 4)) -> bool | ReachResult is called lazily in Q order (at most
-    cfg.max_feasibility_checks calls; stops after cfg.top_k feasible grasps).
+    cfg.max_feasibility_checks calls; stops after cfg.top_k feasible grasps). It receives the grasp
+    frame (the candidate's own array, not a copy); an IK on the panda_hand link wants
+    T_base_hand = T_base_grasp @ invert(T_HAND_GRASP).
     """
     return rank_grasps_with_info(candidates, affordance_points, cfg, feasible_fn)[0]
 
@@ -111,7 +114,6 @@ def rank_grasps_with_info(candidates: list[GraspCandidate], affordance_points: n
     order = np.argsort(-Q, kind="stable")
     out: list[RankedGrasp] = []
     for rank, o in enumerate(order):
-        reason = "unchecked"
         if feasible_fn is not None:
             if cfg.max_feasibility_checks is not None and info["n_checked"] >= cfg.max_feasibility_checks:
                 break
@@ -124,8 +126,8 @@ def rank_grasps_with_info(candidates: list[GraspCandidate], affordance_points: n
                 info["infeasible_reasons"][reason] = info["infeasible_reasons"].get(reason, 0) + 1
                 continue
         terms = {"s": float(s[o]), "phi_cen": float(pc[o]), "phi_near": float(pn[o]),
-                 "d_cen": None if empty else float(dc[o]), "d_near": None if empty else float(dn[o]),
-                 "affordance_empty": empty, "rank_by_Q": rank, "feasibility": reason}
+                 "d_cen": float("nan") if empty else float(dc[o]), "d_near": float("nan") if empty else float(dn[o]),
+                 "affordance_empty": empty, "rank_by_Q": rank, "feasibility_checked": feasible_fn is not None}
         out.append(RankedGrasp(candidates[o], float(Q[o]), terms))
         if cfg.top_k is not None and len(out) >= cfg.top_k:
             break

@@ -84,13 +84,14 @@ class TargetCloud:
         self.view_ids = np.zeros(0, dtype=int)
         self.n_views = 0
 
-    def add(self, obs: Observation, mask: np.ndarray) -> int:
+    def add(self, obs: Observation, mask: np.ndarray, view_id: int | None = None) -> int:
         """Back-project ``mask`` of ``obs`` (Eq. 1), merge it in and return its view id.
 
+        view_id: the id to record (default: the number of views added so far).
         Raises EmptyMaskError (the cloud is left unchanged) when the mask gives too few points.
         """
         p = backproject_target(obs, mask, self.config)
-        vid = self.n_views
+        vid = self.n_views if view_id is None else int(view_id)
         pts = np.concatenate([self.points, p])
         ids = np.concatenate([self.view_ids, np.full(len(p), vid, dtype=int)])
         self.points, self.view_ids = voxel_downsample(pts, self.config.voxel_size, ids)

@@ -183,13 +183,13 @@ class RegistrationConfig(_Stage):
     """τ (m): an observed point is an inlier when a registered completion point lies within τ.
     Defines F_k (fraction of OBSERVED points that are inliers) and R_k (their RMSE)."""
 
-    icp_max_iter: int = 30
+    icp_max_iter: int = 25
     """Maximum scaled-ICP (Umeyama) iterations per hypothesis."""
 
     icp_start_dist: float = 0.025
     """ICP correspondence distance (m) of the first iteration, shrunk geometrically to inlier_dist."""
 
-    icp_tol: float = 1e-5
+    icp_tol: float = 2e-4
     """ICP stops when the pose changes by less than this (m, on the completion's extent)."""
 
     scale_min: float = 0.85

@@ -100,7 +100,8 @@ def hypothesis_entropy(w) -> float:
     """Eq. (5): H_t = −Σ_k w_k log w_k (nats; 0 log 0 := 0)."""
     w = np.asarray(w, float).reshape(-1)
     nz = w[w > 0]
-    return float(-(nz * np.log(nz)).sum())
+    h = float(-(nz * np.log(nz)).sum())
+    return h if h > 0.0 else 0.0  # no "-0.0" for a single hypothesis
 
 
 # --------------------------------------------------------------------------------------------
@@ -147,7 +148,7 @@ def ghost_points(points: np.ndarray, scene: ObservedScene, support_radius: float
 
 def _sim_apply(S: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Apply (…, 4, 4) similarity transforms to (…, N, 3) points."""
-    return np.einsum("...ij,...nj->...ni", S[..., :3, :3], p) + S[..., None, :3, 3]
+    return p @ np.swapaxes(S[..., :3, :3], -1, -2) + S[..., None, :3, 3]
 
 
 def _sim_inverse(S: np.ndarray) -> np.ndarray:
@@ -194,7 +195,7 @@ def scaled_icp(obs: np.ndarray, comp: np.ndarray, S0: np.ndarray, config: Regist
     completion points left out of the fit (the start pose's ghost points): a correspondence whose
     nearest completion point is excluded is discarded. Correspondences go from each observed
     point to its nearest completion point within a distance that shrinks geometrically from
-    ``icp_start_dist`` to ``inlier_dist`` over 8 iterations; the step is the closed-form
+    ``icp_start_dist`` to ``inlier_dist`` over 6 iterations; the step is the closed-form
     similarity (Umeyama) with α clamped to [scale_min, scale_max].
     Returns refined S (B, 4, 4) (or (4, 4)) and the iterations used per start (B,).
     """
@@ -204,7 +205,7 @@ def scaled_icp(obs: np.ndarray, comp: np.ndarray, S0: np.ndarray, config: Regist
     B, N = len(S), len(obs)
     tree = comp_tree or cKDTree(comp)
     ex = None if exclude is None else np.asarray(exclude, bool).reshape(B, -1)
-    n_shrink = 8
+    n_shrink = 6
     extent = float(np.linalg.norm(comp.max(0) - comp.min(0))) + 1e-9
     active = np.ones(B, bool)
     iters = np.zeros(B, int)
@@ -232,19 +233,19 @@ def scaled_icp(obs: np.ndarray, comp: np.ndarray, S0: np.ndarray, config: Regist
                 break
         wf = w.astype(float)
         src = comp_pad[j]                                       # (b, N, 3)
-        mu_s = np.einsum("bn,bni->bi", wf, src) / n[:, None]
+        mu_s = (wf[:, None, :] @ src)[:, 0] / n[:, None]
         mu_d = wf @ obs / n[:, None]
         xs, xd = src - mu_s[:, None], obs[None] - mu_d[:, None]
-        C = np.einsum("bn,bni,bnj->bij", wf, xd, xs) / n[:, None, None]
+        C = np.swapaxes(wf[..., None] * xd, 1, 2) @ xs / n[:, None, None]
         U, D, Vt = np.linalg.svd(C)
         e = np.sign(np.linalg.det(U) * np.linalg.det(Vt))
         e = np.where(e == 0, 1.0, e)
         E = np.ones((len(act), 3))
         E[:, 2] = e
-        R = np.einsum("bij,bj,bjk->bik", U, E, Vt)
-        var_s = np.einsum("bn,bn->b", wf, (xs ** 2).sum(-1)) / n
+        R = (U * E[:, None, :]) @ Vt
+        var_s = (wf * (xs ** 2).sum(-1)).sum(1) / n
         sc = np.clip((D * E).sum(1) / np.maximum(var_s, 1e-18), cfg.scale_min, cfg.scale_max)
-        t = mu_d - sc[:, None] * np.einsum("bij,bj->bi", R, mu_s)
+        t = mu_d - sc[:, None] * (R @ mu_s[:, :, None])[:, :, 0]
         S_new = np.zeros_like(Sa)
         S_new[:, :3, :3] = sc[:, None, None] * R
         S_new[:, :3, 3] = t

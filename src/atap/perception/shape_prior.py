@@ -313,23 +313,25 @@ class MugModel:
                 r_out = self._shrink_to_free_space(cen, r_out, support, height, fs, support_tree)
             q = dict(q0, radius=r_out, height=float(height))
             fits.append(_Fit(q, make_T(np.eye(3), [cen[0], cen[1], support]), np.array([0.0, 0.0, height / 2]), "upright"))
-        # lying on its side: axis horizontal along the footprint's major direction
+        # lying on its side: axis horizontal along the footprint's major direction; radius and
+        # axis height from a circle fit to the cross-section (v, z) (the handle is an outlier)
         xy = P[:, :2] - P[:, :2].mean(0)
         evals, evecs = np.linalg.eigh(xy.T @ xy / len(xy))
         u = np.array([evecs[0, 1], evecs[1, 1], 0.0])
-        su = xy @ u[:2]
-        length = float(np.percentile(su, 99.5) - np.percentile(su, 0.5))
-        diam = zt - support
-        if frac_up < 0.7 and evals[1] > 1.3 * evals[0] and length > 1.05 * diam and diam > 0.02:
-            r = float(np.clip(diam / 2, 0.015, 0.09))
-            mid = P[:, :2].mean(0) + u[:2] * 0.5 * (np.percentile(su, 99.5) + np.percentile(su, 0.5))
-            ex, ez = np.array([0.0, 0.0, 1.0]), u
-            R = np.column_stack([ex, np.cross(ez, ex), ez])
-            h = float(np.clip(length, 0.04, 0.2))
-            pivot = np.array([0.0, 0.0, h / 2])
-            t = np.array([mid[0], mid[1], support + r]) - R @ pivot
-            q = dict(q0, radius=r, height=h)
-            fits.append(_Fit(q, make_T(R, t), pivot, "lying"))
+        v = np.array([-u[1], u[0], 0.0])
+        su, sv = xy @ u[:2], xy @ v[:2]
+        lo_u, hi_u = np.percentile(su, [0.5, 99.5])
+        if frac_up < 0.7 and evals[1] > 1.2 * evals[0] and len(P) >= 8:
+            (cv, cz), r, inl_l = ransac_circle(np.column_stack([sv, P[:, 2]]), tol=0.004, rng=rng)
+            if inl_l.mean() >= 0.3 and abs(cz - (support + r)) < 0.01 and hi_u - lo_u > 0.04:
+                r = float(np.clip(r + 0.0005, 0.015, 0.09))
+                h = float(np.clip(hi_u - lo_u, 0.04, 0.2))
+                mid = P[:, :2].mean(0) + u[:2] * 0.5 * (lo_u + hi_u) + v[:2] * cv
+                ex, ez = np.array([0.0, 0.0, 1.0]), u
+                R = np.column_stack([ex, np.cross(ez, ex), ez])
+                pivot = np.array([0.0, 0.0, h / 2])
+                t = np.array([mid[0], mid[1], support + r]) - R @ pivot
+                fits.append(_Fit(dict(q0, radius=r, height=h), make_T(R, t), pivot, "lying"))
         if not fits:  # fall back to the prior mean, upright at the footprint centre
             c = P[:, :2].mean(0)
             q = dict(q0, height=float(max(height, 0.03)))

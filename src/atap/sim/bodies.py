@@ -120,11 +120,24 @@ def _write_pieces_obj(pieces: list[trimesh.Trimesh], path: str) -> None:
         f.write("\n".join(lines) + "\n")
 
 
+def _pieces_digest(pieces: list[trimesh.Trimesh]) -> str:
+    """Hex digest of the pieces' vertices and faces."""
+    h = hashlib.sha1()
+    for piece in pieces:
+        h.update(np.ascontiguousarray(piece.vertices, np.float64).tobytes())
+        h.update(np.ascontiguousarray(piece.faces, np.int64).tobytes())
+    return h.hexdigest()
+
+
 def _create_shapes(client, model: ObjectModel) -> tuple[int, int]:
-    """(collision shape id, visual shape id) for ``model`` in ``client``."""
+    """(collision shape id, visual shape id) for ``model`` in ``client``.
+
+    PyBullet caches mesh files by path, so the OBJ is named by its content's digest: a path
+    seen before always holds the same pieces.
+    """
     pieces = collision_pieces(model)
     with tempfile.TemporaryDirectory(prefix="atap_shape_") as tmp:
-        path = os.path.join(tmp, "collision.obj")
+        path = os.path.join(tmp, f"{_pieces_digest(pieces)}.obj")
         _write_pieces_obj(pieces, path)
         col = client.createCollisionShape(client.GEOM_MESH, fileName=path, meshScale=[1.0, 1.0, 1.0])
     if col < 0:
@@ -174,6 +187,9 @@ def spawn_object(client, model: ObjectModel, T_world_obj: np.ndarray, fixed: boo
         baseInertialFramePosition=mp.com.tolist(), baseInertialFrameOrientation=q_inertia.tolist())
     if body < 0:
         raise ObjectSpecError(f"PyBullet could not create a body for {model.name!r}")
+    # A fresh compound's broadphase AABB is stale until the body moves (rayTest would miss it):
+    # re-setting the same pose refreshes it without running collision detection.
+    client.resetBasePositionAndOrientation(body, *client.getBasePositionAndOrientation(body))
     dyn = dict(lateralFriction=LATERAL_FRICTION, spinningFriction=SPINNING_FRICTION,
                rollingFriction=ROLLING_FRICTION, restitution=RESTITUTION, collisionMargin=COLLISION_MARGIN)
     if not fixed:

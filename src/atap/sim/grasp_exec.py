@@ -69,8 +69,8 @@ class GraspExecConfig:
     min_closed_width: float = 0.002
     """Fingers closing to less than this opening (m) have grasped nothing."""
     try_flipped: bool = True
-    """When the grasp's approach path has no IK solution, try its twin rotated 180° about the
-    approach axis (the same grasp for a symmetric parallel-jaw gripper)."""
+    """When the grasp's pre-grasp / approach path is infeasible (IK or arm collision), try its twin
+    rotated 180° about the approach axis (the same grasp for a symmetric parallel-jaw gripper)."""
 
     def __post_init__(self):
         for name in ("pregrasp_offset", "approach_speed", "path_step", "grasp_force", "close_time",
@@ -145,7 +145,7 @@ def execute_grasp(world, T_base_grasp: np.ndarray, width: float, target_id: int,
     affordance_dist = _affordance_distance_fn(world, target_id, T_obj_start, affordance_points_world)
 
     path = _approach_path(world, T_base_grasp, opening, cfg)
-    if isinstance(path, GraspOutcome) and path.reason == "ik" and cfg.try_flipped:
+    if isinstance(path, GraspOutcome) and cfg.try_flipped:   # planning failed ("ik" / pre-grasp "collision")
         T_twin = T_base_grasp @ make_T(np.diag([-1.0, -1.0, 1.0]))
         twin = _approach_path(world, T_twin, opening, cfg)
         if not isinstance(twin, GraspOutcome):
@@ -157,12 +157,14 @@ def execute_grasp(world, T_base_grasp: np.ndarray, width: float, target_id: int,
     panda.set_finger_width(opening)
     world.step(int(round(0.1 / world.cfg.time_step)))  # let the motors take hold
 
-    max_force = _follow_path(world, path, cfg.pregrasp_offset / cfg.approach_speed, watch_forces=True,
-                             cfg=cfg)
+    max_force, link, body = _follow_path(world, path, cfg.pregrasp_offset / cfg.approach_speed,
+                                         watch_forces=True, cfg=cfg)
     reach_err = float(np.linalg.norm(panda.link_pose(HAND_LINK)[:3, 3] - hand_pose_for_grasp(T_base_grasp)[:3, 3]))
     if max_force > cfg.contact_force_limit or reach_err > cfg.stall_tol:
+        hit = world.labels.get(body, "nothing") + ("" if body != target_id else " (target)")
         return GraspOutcome(False, False, "collision", max_contact_force=max_force,
-                            detail=f"approach: max contact force {max_force:.1f} N, hand error {reach_err:.4f} m")
+                            detail=f"approach: max contact force {max_force:.1f} N (robot link {link} vs "
+                                   f"{hit}), hand error {reach_err:.4f} m")
 
     closed_width = _close_fingers(world, path[-1], cfg)
     if closed_width < cfg.min_closed_width or not _both_fingers_touch(world, target_id):
@@ -233,31 +235,31 @@ def _interp(path: np.ndarray, s: float) -> np.ndarray:
 
 
 def _follow_path(world, path: np.ndarray, duration: float, watch_forces: bool, cfg: GraspExecConfig,
-                 grip: bool = False) -> float:
+                 grip: bool = False) -> tuple[float, int, int]:
     """Track the joint path (N, 7) in ``duration`` s (+0.25 s settling) under position control.
 
-    grip: keep squeezing with grasp_force. Returns the largest robot contact normal force (N)
-    against the table or any object while the path was followed (0 when not watched).
+    grip: keep squeezing with grasp_force. Returns (force N, robot link, body) of the strongest
+    robot contact with the table or any object while the path was followed (zeros when not watched).
     """
     panda, dt = world.panda, world.cfg.time_step
     steps = max(1, int(np.ceil(duration / dt)))
     others = [world.table_id] + world.object_ids
-    max_force = 0.0
+    worst = (0.0, -1, -1)
     for k in range(steps + int(round(0.25 / dt))):
         panda.command_arm(_interp(path, min(1.0, (k + 1) / steps)))
         if grip:
             panda.command_fingers(None, force=cfg.grasp_force)
         world.step()
         if watch_forces:
-            max_force = max(max_force, _max_contact_force(world, others))
-    return max_force
+            worst = max(worst, _max_contact_force(world, others))
+    return worst
 
 
-def _max_contact_force(world, bodies) -> float:
-    """Largest normal force (N) of any robot contact with one of ``bodies`` at the current step."""
+def _max_contact_force(world, bodies) -> tuple[float, int, int]:
+    """(force N, robot link, body) of the strongest robot contact with one of ``bodies`` now."""
     c, robot = world.client, world.robot_id
-    forces = [pt[9] for b in bodies for pt in c.getContactPoints(bodyA=robot, bodyB=b)]
-    return float(max(forces, default=0.0))
+    pts = [(pt[9], pt[3], b) for b in bodies for pt in c.getContactPoints(bodyA=robot, bodyB=b)]
+    return max(pts, default=(0.0, -1, -1))
 
 
 def _close_fingers(world, q_hold: np.ndarray, cfg: GraspExecConfig) -> float:

@@ -12,6 +12,8 @@ Masses come from part volumes times a material density.
 Targets: ``make_mug`` (affordance: handle), ``make_knife`` (handle), ``make_scissors``
 (finger loops). Clutter: ``make_box``, ``make_can``, ``make_bottle``, ``make_bowl``,
 ``make_plate`` and a few pybullet_data meshes via :func:`load_pybullet_data_object`.
+Registries by string id: TARGET_GENERATORS, CLUTTER_GENERATORS, PYBULLET_DATA_OBJECTS;
+``make_target(category, rng)`` and ``make_clutter(rng, kind=None)`` dispatch on them.
 """
 
 from __future__ import annotations
@@ -55,10 +57,10 @@ def _hull(points: np.ndarray) -> trimesh.Trimesh:
 
 
 def _circle(r: float, z: float, n: int, theta0: float = 0.0, theta1: float = 2 * np.pi,
-            endpoint: bool = False, center=(0.0, 0.0)) -> np.ndarray:
+            endpoint: bool = False) -> np.ndarray:
     """(n, 3) points on the horizontal circle (or arc theta0..theta1) of radius r at height z."""
     t = np.linspace(theta0, theta1, n, endpoint=endpoint)
-    return np.stack([center[0] + r * np.cos(t), center[1] + r * np.sin(t), np.full(n, z)], axis=1)
+    return np.stack([r * np.cos(t), r * np.sin(t), np.full(n, z)], axis=1)
 
 
 def _revolve(profile_rz: np.ndarray, sections: int = 64) -> trimesh.Trimesh:
@@ -71,15 +73,25 @@ def _frustum(r0: float, z0: float, r1: float, z1: float, sections: int = 32) -> 
     return _hull(np.concatenate([_circle(r0, z0, sections), _circle(r1, z1, sections)]))
 
 
+def _chord_radius(r: float, theta0: float, theta1: float) -> float:
+    """Radius for the end points of a chord over theta0..theta1 that straddles the circle of
+    radius r: the chord's ends lie outside and its middle inside r by the same small amount
+    e = r (1 - cos a) / (1 + cos a), a = half the angle (half a plain chord's sagitta)."""
+    c = np.cos(0.5 * (theta1 - theta0))
+    return r + r * (1.0 - c) / (1.0 + c)
+
+
 def _sector_hull(r_in: float, r_out: float, theta0: float, theta1: float, z0: float, z1: float,
                  n_arc: int = 3) -> trimesh.Trimesh:
     """Convex piece of a thick cylindrical wall between angles theta0..theta1 and heights z0..z1.
 
-    The outer arc is sampled with ``n_arc`` points; the inner side is the chord between the
-    inner arc's end points (it bulges at most r_in (1 - cos(dtheta / 2)) into the cavity).
+    The outer arc is sampled with ``n_arc`` points; the inner side is one chord that straddles
+    the inner circle (see :func:`_chord_radius`), so the piece neither fills the cavity nor
+    leaves a seam by more than a fraction of a millimetre for 20 sectors of a mug.
     """
+    rho = _chord_radius(r_in, theta0, theta1)
     pts = [_circle(r_out, z, n_arc, theta0, theta1, endpoint=True) for z in (z0, z1)]
-    pts += [_circle(r_in, z, 2, theta0, theta1, endpoint=True) for z in (z0, z1)]
+    pts += [_circle(rho, z, 2, theta0, theta1, endpoint=True) for z in (z0, z1)]
     return _hull(np.concatenate(pts))
 
 
@@ -362,7 +374,7 @@ def make_knife(rng: np.random.Generator, n_points: int = N_AFFORDANCE_POINTS) ->
     Handle: rounded box 9-12 cm long, 1.8-2.5 cm wide (y), 1.2-2.0 cm thick (z). Blade: tapered
     convex wedge 10-16 cm long, 2-3 cm high (y), 2-3 mm thick at the spine, centred on the
     handle's mid-plane. The centre of mass lies over the handle, so the knife rests on the
-    handle with the blade held 5-9 mm above the support. The origin is under the handle's centre.
+    handle with the blade held 4-9 mm above the support. The origin is under the handle's centre.
     """
     Lh, Wh, Th = rng.uniform(0.09, 0.12), rng.uniform(0.018, 0.025), rng.uniform(0.012, 0.020)
     Lb, Hb, tb = rng.uniform(0.10, 0.16), rng.uniform(0.02, 0.03), rng.uniform(0.002, 0.003)
@@ -394,6 +406,7 @@ def make_scissors(rng: np.random.Generator, n_points: int = N_AFFORDANCE_POINTS)
     1.5-1.9 cm (y), so a 2 x 1 cm finger passes through; ring width 6-8 mm, thickness (z)
     6-8 mm; outer size about 3.5-4.3 x 2.7-3.5 cm. Blades 7-10 cm, 1.5-2.5 mm thick each,
     stacked (lower blade on the table), shanks and a pivot screw join them to the loops.
+    ``params["loop_centers"]`` (2, 3): centres of the left (+y) and right loop holes.
     """
     a_h, b_h = rng.uniform(0.0115, 0.0135), rng.uniform(0.0075, 0.0095)
     rw, tz = rng.uniform(0.006, 0.008), rng.uniform(0.006, 0.008)
@@ -412,16 +425,14 @@ def make_scissors(rng: np.random.Generator, n_points: int = N_AFFORDANCE_POINTS)
 
     z_shank = min(tz, 2 * tb + 0.002)
     pieces = [_shank(np.array([xl + a_h + rw / 2, sgn * yl]), np.array([0.004, sgn * 0.002]),
-                     rng_width, 0.0, z_shank)
-              for sgn, rng_width in ((1.0, 0.7 * rw), (-1.0, 0.7 * rw))]
+                     0.7 * rw, 0.0, z_shank) for sgn in (1.0, -1.0)]
     pieces += [_scissor_blade(Lb, Wb, spine, sgn, z0, z0 + tb) for sgn, z0 in ((1.0, tb), (-1.0, 0.0))]
     pivot_r = rng.uniform(0.003, 0.004)
     pieces.append(_frustum(pivot_r, 0.0, pivot_r, 2 * tb + 0.001, sections=24))
     parts.append(Part("blades", trimesh.util.concatenate(pieces), [p.copy() for p in pieces], False))
 
     params = dict(hole_length=2 * a_h, hole_width=2 * b_h, ring_width=rw, ring_thickness=tz,
-                  loop_gap=gap, shank_length=Ls, blade_length=Lb, blade_width=Wb, blade_thickness=tb,
-                  loop_centers=np.array([[xl, yl], [xl, -yl]]))
+                  loop_gap=gap, shank_length=Ls, blade_length=Lb, blade_width=Wb, blade_thickness=tb)
     densities = {"loop_left": PLASTIC, "loop_right": PLASTIC, "blades": STEEL}
     anchors = {"loop_centers": np.array([[xl, yl, tz / 2], [xl, -yl, tz / 2]])}
     return _finish("scissors", "scissors", parts, rng, _rgba(rng), densities, params, n_points, anchors)
@@ -491,7 +502,7 @@ def make_bottle(rng: np.random.Generator) -> ObjectModel:
 def make_bowl(rng: np.random.Generator) -> ObjectModel:
     """Hollow ceramic bowl: rim radius 6-8.5 cm, height 4.5-7.5 cm, wall 4-6 mm.
 
-    Collision: a foot disc plus 3 bands x 14 convex wall sectors (the inside stays empty).
+    Collision: a foot disc plus 6 bands x 16 convex wall sectors (the inside stays empty).
     """
     R, H = rng.uniform(0.06, 0.085), rng.uniform(0.045, 0.075)
     rf, wall, bottom = rng.uniform(0.35, 0.5) * R, rng.uniform(0.004, 0.006), rng.uniform(0.005, 0.008)
@@ -504,12 +515,12 @@ def make_bowl(rng: np.random.Generator) -> ObjectModel:
                               np.column_stack([r_out(levels[::-1]) - wall, levels[::-1]]), [[0.0, bottom]]])
     visual = _revolve(profile, sections=64)
     collision = [_hull(np.concatenate([_circle(rf, 0.0, 32), _circle(r_out(bottom), bottom, 32)]))]
-    edges = np.linspace(0.0, 2 * np.pi, 15)
-    for band in np.array_split(np.arange(len(levels)), 3):
+    edges = np.linspace(0.0, 2 * np.pi, 17)
+    for band in np.array_split(np.arange(len(levels)), 6):   # short bands: inner chords bulge < 0.5 mm
         zz = levels[band[0]:band[-1] + 2]          # bands share their boundary level
         for a, b in zip(edges[:-1], edges[1:]):
             pts = [_circle(r_out(z), z, 3, a, b, endpoint=True) for z in zz]
-            pts += [_circle(r_out(z) - wall, z, 2, a, b, endpoint=True) for z in zz[[0, -1]]]
+            pts += [_circle(_chord_radius(r_out(z) - wall, a, b), z, 2, a, b, endpoint=True) for z in zz[[0, -1]]]
             collision.append(_hull(np.concatenate(pts)))
     parts = [Part("body", visual, collision, False)]
     return _finish("bowl", "bowl", parts, rng, _rgba(rng), {"body": CERAMIC},

@@ -55,6 +55,9 @@ class IKSolution:
     at_limit: np.ndarray
 
 
+_EYE6 = np.eye(6)
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product over the last axis (…, 3), cheaper than np.cross for small batches."""
     return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
@@ -88,15 +91,17 @@ class PandaKinematics:
         """Hand poses (S, 4, 4) for joints q (S, 7), plus joint axes (S, 7, 3) and origins (S, 7, 3)."""
         q = np.atleast_2d(q)
         S = q.shape[0]
-        T = np.broadcast_to(np.eye(4), (S, 4, 4)).copy()
         axes, origins = np.empty((S, 7, 3)), np.empty((S, 7, 3))
         c, s = np.cos(q), np.sin(q)
+        T = np.repeat(self.origins[0][None], S, axis=0)
         for i in range(7):
-            T = T @ self.origins[i]
+            if i:
+                T = T @ self.origins[i]
             axes[:, i], origins[:, i] = T[:, :3, 2], T[:, :3, 3]
-            c0 = T[:, :, 0].copy()
-            T[:, :, 0] = c0 * c[:, i, None] + T[:, :, 1] * s[:, i, None]
-            T[:, :, 1] = -c0 * s[:, i, None] + T[:, :, 1] * c[:, i, None]
+            c0, c1 = T[:, :, 0].copy(), T[:, :, 1].copy()
+            ci, si = c[:, i, None], s[:, i, None]
+            T[:, :, 0] = c0 * ci + c1 * si          # T @ Rz(q_i)
+            T[:, :, 1] = c1 * ci - c0 * si
         return T @ self.T_tail, axes, origins
 
     def ik(self, T_base_hand: np.ndarray, seeds: np.ndarray, max_iters: int = 60, refine_iters: int = 100,
@@ -142,7 +147,7 @@ class PandaKinematics:
                 break
             J = np.concatenate([_cross(axes, T[:, None, :3, 3] - origins), rot_weight * axes], axis=2)  # (S, 7, 6)
             lam = damping * np.minimum(1.0, err / 0.05) + 1e-3   # less damping close to the goal
-            eye6 = lam[:, None, None] ** 2 * np.eye(6)
+            eye6 = lam[:, None, None] ** 2 * _EYE6
             dq = self._dls_step(J, e, eye6)
             blocked = ((q <= self.lower + 1e-9) & (dq < 0)) | ((q >= self.upper - 1e-9) & (dq > 0))
             if blocked.any():  # drop joints pressed against a limit and solve again with the others
@@ -172,7 +177,9 @@ class Panda:
     """Small stateful wrapper around one Panda body in a ``BulletClient``.
 
     client: a ``pybullet_utils.bullet_client.BulletClient``; the arm is loaded with a fixed base at
-    ``base_pos`` and put in :data:`READY_Q` with open fingers.
+    ``base_pos`` and put in :data:`READY_Q` with open fingers. PyBullet's physics ignores contacts
+    between links of one body (no URDF_USE_SELF_COLLISION: the convex link hulls of neighbours
+    overlap); self-collision of teleported configurations is checked with :meth:`self_collisions`.
     """
 
     def __init__(self, client, base_pos=(0.0, 0.0, 0.0)):

@@ -54,17 +54,15 @@ def load_user_objects(path: str | os.PathLike, n_points: int = N_AFFORDANCE_POIN
     n_points: GT affordance samples per object (seeded by the object's name: deterministic).
     """
     path = Path(path).resolve()
-    entries = _read_entries(path)
-    names: set[str] = set()
-    models = []
-    for i, entry in enumerate(entries):
+    specs, wheres = [], []
+    for i, entry in enumerate(_read_entries(path)):
         where = f"{path}: objects[{i}]"
         spec = _validate_entry(entry, where, path.parent)
-        if spec["name"] in names:
+        if any(s["name"] == spec["name"] for s in specs):
             raise ObjectSpecError(f"{where}: duplicate name {spec['name']!r}; names must be unique")
-        names.add(spec["name"])
-        models.append(build_user_object(spec, where, n_points))
-    return models
+        specs.append(spec)
+        wheres.append(f"{where} ({spec['name']!r})")
+    return [build_user_object(spec, where, n_points) for spec, where in zip(specs, wheres)]
 
 
 def _read_entries(path: Path) -> list:

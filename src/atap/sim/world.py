@@ -61,7 +61,7 @@ class WorldConfig:
     """Probability that a valid depth pixel is dropped to NaN (uniform random dropout). Off by default."""
     time_step: float = 1.0 / 240.0
     """Fixed physics time step (s)."""
-    solver_iterations: int = 150
+    solver_iterations: int = 60
     """Constraint solver iterations per step (contacts of grasped objects need many)."""
     gravity: float = -9.81
     """Gravity along base z (m/s^2)."""
@@ -218,17 +218,18 @@ class World:
         quiet = 0
         for k in range(1, int(max_steps) + 1):
             self.client.stepSimulation()
-            v = np.array([np.r_[self.client.getBaseVelocity(b)[0], self.client.getBaseVelocity(b)[1]]
-                          for b in free]).reshape(-1, 6)
-            at_rest = np.all(np.linalg.norm(v[:, :3], axis=1) < lin_tol) and \
-                np.all(np.linalg.norm(v[:, 3:], axis=1) < ang_tol)
+            v = np.array([self.client.getBaseVelocity(b) for b in free]).reshape(-1, 2, 3)   # (B, lin/ang, 3)
+            speed = np.linalg.norm(v, axis=2)
+            at_rest = bool(np.all(speed[:, 0] < lin_tol) and np.all(speed[:, 1] < ang_tol))
             quiet = quiet + 1 if at_rest else 0
             if quiet >= quiet_steps:
                 return k
         return int(max_steps)
 
     def save_state(self) -> int:
-        """Snapshot the whole simulation in memory (PyBullet saveState); returns a state id."""
+        """Snapshot the whole simulation in memory (PyBullet saveState); returns a state id.
+
+        Restore it only while the same bodies exist (no objects added or removed since)."""
         return self.client.saveState()
 
     def restore_state(self, state_id: int) -> None:
@@ -278,10 +279,10 @@ class World:
         return Observation(rgb=rgb, depth=depth, K=self.K.copy(), T_base_cam=T_base_cam, T_base_ee=None,
                            sim=SimExtras(segmentation=seg, labels=labels))
 
-    def _hide(self, bodies) -> list[tuple[int, int, int, tuple]]:
-        """Make all visual shapes of ``bodies`` transparent; returns what :meth:`_unhide` restores."""
+    def _hide(self, body_ids) -> list[tuple[int, int, int, tuple]]:
+        """Make all visual shapes of ``body_ids`` transparent; returns what :meth:`_unhide` restores."""
         saved = []
-        for b in bodies:
+        for b in body_ids:
             shape_idx: dict[int, int] = defaultdict(int)
             for d in self.client.getVisualShapeData(b):
                 saved.append((b, d[1], shape_idx[d[1]], d[7]))

@@ -1,0 +1,132 @@
+"""``atap demo``: one seeded episode with a progress printout, a JSON result and a PNG report."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from atap.geometry.camera import project_to_pixels
+
+HYP_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:brown")
+
+
+def _project(ax, obs, points, color, label, s=2):
+    if points is None or len(points) == 0:
+        return
+    pix, _, inside = project_to_pixels(points, obs.K, obs.T_base_cam, obs.shape)
+    ax.scatter(pix[inside, 1], pix[inside, 0], s=s, c=color, alpha=0.6, label=label)
+
+
+def _view_panel(ax, obs, hyps, weights, title):
+    ax.imshow(obs.rgb)
+    for k, (h, w) in enumerate(zip(hyps, weights)):
+        _project(ax, obs, h.affordance_points, HYP_COLORS[k % len(HYP_COLORS)], f"A^({k + 1}) w={w:.2f}")
+    ax.set_title(title, fontsize=9)
+    ax.axis("off")
+    if hyps:
+        ax.legend(fontsize=7, loc="lower right", markerscale=4)
+
+
+def save_report(result, world, scene, out_png: str) -> None:
+    """The demo figure: initial and chosen views with affordance hypotheses, the cloud with
+    hypotheses and verified points, the view-score sphere, and the executed grasp."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from atap.eval.scene_report import third_person_pose
+
+    session = result.session
+    state = session.state if session is not None else None
+    hyps = list(state.hypotheses) if state is not None else []
+    weights = list(state.weights) if state is not None else []
+    plan = session.last_plan if session is not None else None
+    fig = plt.figure(figsize=(20, 8))
+    frames = session.frames if session is not None else []
+    if frames:
+        _view_panel(fig.add_subplot(2, 4, 1), frames[0], hyps, weights, "initial view (final hypotheses projected)")
+        _view_panel(fig.add_subplot(2, 4, 2), frames[-1], hyps, weights, f"last chosen view (t={len(frames) - 1})")
+    ax = fig.add_subplot(2, 4, 3, projection="3d")
+    if state is not None:
+        P = state.target_points
+        ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=1, c="0.5", alpha=0.4, label="observed target")
+        for k, h in enumerate(hyps):
+            A = h.affordance_points
+            ax.scatter(A[:, 0], A[:, 1], A[:, 2], s=1, c=HYP_COLORS[k % len(HYP_COLORS)], alpha=0.3, label=f"A^({k + 1})")
+        if plan is not None and plan.S and hyps:
+            V = hyps[plan.k_star].affordance_points[plan.S[plan.k_star]]
+            ax.scatter(V[:, 0], V[:, 1], V[:, 2], s=3, c="tab:green", label="verified A_ver")
+        g = result.grasp.get("T_base_grasp")
+        if g is not None:
+            c = np.array(g)[:3, 3]
+            ax.scatter([c[0]], [c[1]], [c[2]], s=60, c="k", marker="x", label="grasp centre")
+        ax.legend(fontsize=7)
+    ax.set_title("target cloud, hypotheses, verified points", fontsize=9)
+    ax = fig.add_subplot(2, 4, 4, projection="3d")
+    if plan is not None and plan.candidates is not None and plan.scores is not None:
+        pos = plan.candidates[:, :3, 3]
+        ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], s=8, c="0.8", label="infeasible")
+        fpos = pos[plan.scores["candidate_index"]]
+        sc = ax.scatter(fpos[:, 0], fpos[:, 1], fpos[:, 2], s=14, c=plan.scores["total"], cmap="viridis")
+        fig.colorbar(sc, ax=ax, shrink=0.6, label="ΔH + q̄ − w_c c_move")
+        if plan.next_index is not None:
+            p = pos[plan.next_index]
+            ax.scatter([p[0]], [p[1]], [p[2]], s=80, c="red", marker="*", label="v*")
+        ax.legend(fontsize=7)
+        ax.set_title("view scores of the last planning step", fontsize=9)
+    else:
+        ax.set_title("view scores: no view was scored at the last step\n(terminated before sampling)", fontsize=9)
+    ax = fig.add_subplot(2, 4, 5)
+    third = world.render(third_person_pose(world, scene.target_id))
+    ax.imshow(third.rgb)
+    ax.set_title(f"after execution: GS={result.gs} FGS={result.fgs} ({result.execution.get('reason', '-')})", fontsize=9)
+    ax.axis("off")
+    ax = fig.add_subplot(2, 4, (6, 8))
+    ax.axis("off")
+    lines = [f"{scene.task.task_id} seed {scene.seed}  method {result.method}  o_aff={scene.o_aff:.2f}",
+             f"steps {result.steps}  GS {result.gs}  FGS {result.fgs}  failure: {result.failure_stage} ({result.failure_reason})",
+             f"affordance visibility after views (GT): {result.affordance_visibility:.2f}", ""]
+    for rec in result.trace:
+        ws = ", ".join(f"{h['w']:.2f}" for h in rec["hypotheses"])
+        view = rec.get("view") or {}
+        lines.append(f"t={rec['t']}: H={rec['H_t']:.3f} r={rec['r_t']:.2f} w=[{ws}] -> {rec['decision']}"
+                     + (f" ΔH={view.get('delta_H', 0):.3f} q̄={view.get('q_bar', 0):.3f} "
+                        f"c={view.get('c_move', 0):.2f} feasible={rec['n_feasible']}/{rec['n_candidates']}"
+                        if view else f" ({rec.get('termination')})"))
+    lines += [""] + [f"note: {n}" for n in result.notes[:6]]
+    ax.text(0.0, 1.0, "\n".join(lines), va="top", family="monospace", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=80)
+    plt.close(fig)
+
+
+def run_demo(task: str, seed: int, out: str, method: str = "atap", instruction: str | None = None):
+    """Sample the scene, run one episode with progress printout, write result.json and report.png."""
+    from atap.episode.sim_episode import run_episode
+    from atap.sim.scenes import sample_scene
+
+    outdir = Path(out)
+    outdir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    print(f"[atap demo] sampling scene {task} seed {seed} ...", flush=True)
+    world, scene = sample_scene(task, seed)
+    print(f"[atap demo] scene ready in {time.perf_counter() - t0:.1f}s: o_aff={scene.o_aff:.2f} ({scene.o_aff_bin}), "
+          f"{len(scene.clutter_ids)} clutter objects", flush=True)
+    try:
+        result = run_episode(world, scene, method, instruction=instruction,
+                             progress=lambda msg: print(f"[atap demo] {msg}", flush=True))
+        print(f"[atap demo] {result.steps} views, grasp: {result.grasp.get('affordance_source')} affordance, "
+              f"Q={result.grasp.get('Q', 0):.3f} -> GS={result.gs} FGS={result.fgs} "
+              f"({result.execution.get('reason', result.failure_reason)})", flush=True)
+        with open(outdir / "result.json", "w") as f:
+            json.dump(result.to_dict(), f, indent=1, default=str)
+        save_report(result, world, scene, str(outdir / "report.png"))
+        print(f"[atap demo] wrote {outdir / 'report.png'} and {outdir / 'result.json'} "
+              f"({time.perf_counter() - t0:.1f}s total)", flush=True)
+        return result
+    finally:
+        world.close()

@@ -1,0 +1,214 @@
+"""The perception update of the observe → imagine → verify loop (paper Sec. IV.B–C).
+
+:class:`PerceptionPipeline` is incremental: the episode loop calls :meth:`PerceptionPipeline.step`
+once per new frame (or :meth:`add_frame` for each frame, then :meth:`run`), and gets a
+:class:`PerceptionState`: the accumulated target cloud P_obs (Eq. 1) with view ids, occluder
+boxes B_t, the completion(s), affordance scores, the hypotheses h_k with A_t^(k) (Eq. 2), their
+weights w (Eq. 4), the entropy H_t (Eq. 5), stage timings and degraded-result notes.
+
+Failure policy: malformed frames (all-invalid depth, bad shapes/poses, mask size mismatch) raise
+InvalidObservationError in :meth:`add_frame` and are not kept. A frame whose target mask gives
+too few valid points (empty, 3 pixels, all-NaN under the mask) is kept for free space and
+occluders and noted; :meth:`run` raises EmptyMaskError while no frame has given target points.
+A target mask touching the image border is a degraded result (noted: the view is truncated).
+Any other failure inside a stage is re-raised as PerceptionError naming the stage.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from atap.errors import AtapError, EmptyMaskError, InvalidObservationError, PerceptionError
+from atap.observation import Observation
+from atap.perception.affordance import AffordancePredictor, affordance_mask, make_affordance_predictor
+from atap.perception.cloud import OccluderMap, TargetCloud, _check_mask
+from atap.perception.config import PerceptionConfig
+from atap.perception.registration import MultiHypothesisRegistration, RegistrationResult
+from atap.perception.shape_prior import ShapePrior, make_shape_prior
+from atap.perception.types import Box, Completion, Hypothesis, TaskSpec
+
+
+@dataclass
+class PerceptionState:
+    """Result of one perception update.
+
+    points: (N, 3) accumulated target cloud P_obs (base frame); view_ids: (N,) view of each point;
+    boxes: occluder boxes B_t; completions: canonical completions; scores: per completion (N_c,)
+    affordance scores s_j; gamma: γ used for A_t^(k); hypotheses: h_k sorted by ρ (best first),
+    each with ``affordance_points`` A_t^(k) (M, 3); weights: w (K,) (Eq. 4); entropy: H_t (Eq. 5);
+    timings: seconds per stage ("cloud", "completion", "affordance", "registration", "total");
+    notes: degraded-result messages for the trace; registration: diagnostics (raw hypotheses,
+    drop counts); n_views: frames integrated.
+    """
+
+    task: TaskSpec
+    points: np.ndarray
+    view_ids: np.ndarray
+    boxes: list[Box]
+    completions: list[Completion]
+    scores: list[np.ndarray]
+    gamma: float
+    hypotheses: list[Hypothesis]
+    weights: np.ndarray
+    entropy: float
+    timings: dict[str, float]
+    notes: list[str] = field(default_factory=list)
+    registration: RegistrationResult | None = None
+    n_views: int = 0
+
+    @property
+    def best(self) -> Hypothesis | None:
+        """h_k* (highest ρ), or None when there is no hypothesis."""
+        return self.hypotheses[0] if self.hypotheses else None
+
+    @property
+    def affordance_sets(self) -> list[np.ndarray]:
+        """A_t^(k) for k = 1..K, (M, 3) each, base frame."""
+        return [h.affordance_points for h in self.hypotheses]
+
+    def summary(self) -> dict:
+        """JSON-able digest for the episode trace."""
+        return {
+            "n_views": self.n_views, "n_points": int(len(self.points)), "n_boxes": len(self.boxes),
+            "K": len(self.hypotheses), "entropy": float(self.entropy),
+            "weights": [float(w) for w in self.weights],
+            "hypotheses": [{"rho": h.rho, "F": h.F, "G": h.G, "R": h.R, "alpha": h.alpha, "merged": h.merged,
+                            "affordance_centroid": (h.affordance_points.mean(0).tolist()
+                                                    if len(h.affordance_points) else None)}
+                           for h in self.hypotheses],
+            "dropped": dict(self.registration.dropped) if self.registration else {},
+            "timings": dict(self.timings), "notes": list(self.notes),
+            "completion_params": [{k: v for k, v in c.params.items() if k != "T_base_canon_init"}
+                                  for c in self.completions],
+        }
+
+
+class PerceptionPipeline:
+    """Target cloud → occluders → shape completion → affordance → multi-hypothesis registration.
+
+    shape_prior / affordance_predictor: override the configured ones (any object following the
+    ShapePrior / AffordancePredictor protocols).
+    """
+
+    def __init__(self, config: PerceptionConfig | None = None, shape_prior: ShapePrior | None = None,
+                 affordance_predictor: AffordancePredictor | None = None) -> None:
+        self.config = config or PerceptionConfig()
+        self.shape_prior = shape_prior or make_shape_prior(self.config.shape_prior)
+        self.affordance_predictor = affordance_predictor or make_affordance_predictor(self.config.affordance)
+        self.registration = MultiHypothesisRegistration(self.config.registration)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all frames (new episode)."""
+        self.cloud = TargetCloud(self.config.cloud)
+        self.occluders = OccluderMap(self.config.cloud)
+        self.frames: list[Observation] = []
+        self.notes: list[str] = []
+        self._cloud_time = 0.0
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.frames)
+
+    def add_frame(self, obs: Observation, target_mask: np.ndarray, other_masks: Sequence[np.ndarray] = (),
+                  other_labels: Sequence[str] | None = None) -> int:
+        """Integrate one frame: Eq. (1) into P_obs and its non-target masks into B_t. Returns its view id.
+
+        Raises InvalidObservationError for a malformed frame (it is not kept).
+        """
+        t0 = time.perf_counter()
+        if not isinstance(obs, Observation):
+            raise InvalidObservationError(f"expected an Observation, got {type(obs).__name__}")
+        obs.validate()
+        tm = _check_mask(obs, target_mask, "target mask")
+        others = [_check_mask(obs, m, f"non-target mask {i}") for i, m in enumerate(other_masks)]
+        vid = len(self.frames)
+        self.frames.append(obs)
+        try:
+            self.cloud.add(obs, tm, view_id=vid)  # view ids = frame indices
+            if tm[0, :].any() or tm[-1, :].any() or tm[:, 0].any() or tm[:, -1].any():
+                self.notes.append(f"view {vid}: target mask touches the image border; the target is truncated "
+                                  "in this view (completion may be biased until another view sees the rest)")
+        except EmptyMaskError as e:
+            self.notes.append(f"view {vid}: no target points ({e}); frame kept for free space and occluders")
+        self.occluders.add(obs, others, other_labels)
+        self._cloud_time += time.perf_counter() - t0
+        return vid
+
+    def run(self, task: TaskSpec) -> PerceptionState:
+        """Complete, predict affordance and register on everything integrated so far."""
+        if not self.frames:
+            raise PerceptionError("no frame integrated yet; call add_frame(obs, target_mask, ...) first")
+        if len(self.cloud) < self.config.cloud.min_valid_pixels:
+            raise EmptyMaskError(
+                f"the target has {len(self.cloud)} observed points over {len(self.frames)} view(s) "
+                f"(need >= {self.config.cloud.min_valid_pixels}); it is not visible yet — check the target mask "
+                "or move the camera so the target is in view")
+        timings = {"cloud": self._cloud_time}
+        notes = list(self.notes)
+        P = self.cloud.points
+        cat, aff = task.target_category, task.affordance
+
+        t = time.perf_counter()
+        comps = self._stage("completion", lambda: self.shape_prior.complete(P, self.frames, cat))
+        if not comps:
+            raise PerceptionError(f"shape prior returned no completion for category {cat!r}")
+        timings["completion"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        gamma = self.config.affordance.gamma_for(cat)
+        scores = [self._stage("affordance", lambda c=c: np.asarray(self.affordance_predictor.predict(c, aff), float))
+                  for c in comps]
+        masks = [affordance_mask(s, gamma) for s in scores]
+        timings["affordance"] = time.perf_counter() - t
+        for i, m in enumerate(masks):
+            if not m.any():
+                notes.append(f"completion {i}: no point has affordance score >= γ = {gamma}")
+
+        t = time.perf_counter()
+        res = self._stage("registration", lambda: self.registration.register(comps, masks, P, self.frames))
+        timings["registration"] = time.perf_counter() - t
+        timings["total"] = sum(timings[k] for k in ("cloud", "completion", "affordance", "registration"))
+        notes += res.notes
+        self._cloud_time = 0.0
+        return PerceptionState(task=task, points=P.copy(), view_ids=self.cloud.view_ids.copy(),
+                               boxes=list(self.occluders.boxes), completions=comps, scores=scores, gamma=gamma,
+                               hypotheses=res.hypotheses, weights=res.weights, entropy=res.entropy,
+                               timings=timings, notes=notes, registration=res, n_views=len(self.frames))
+
+    def step(self, obs: Observation, target_mask: np.ndarray, other_masks: Sequence[np.ndarray],
+             task: TaskSpec, other_labels: Sequence[str] | None = None) -> PerceptionState:
+        """One closed-loop update: :meth:`add_frame` then :meth:`run`."""
+        self.add_frame(obs, target_mask, other_masks, other_labels)
+        return self.run(task)
+
+    def update(self, frames: Sequence[Observation], target_masks: Sequence[np.ndarray],
+               other_masks: Sequence[Sequence[np.ndarray]], task: TaskSpec) -> PerceptionState:
+        """Batch form: integrate the frames not integrated yet (``frames[n_frames:]``), then :meth:`run`.
+
+        frames / target_masks / other_masks are the episode's full lists (one entry per frame).
+        """
+        if not (len(frames) == len(target_masks) == len(other_masks)):
+            raise InvalidObservationError(
+                f"frames ({len(frames)}), target_masks ({len(target_masks)}) and other_masks "
+                f"({len(other_masks)}) must have one entry per frame")
+        if len(frames) < len(self.frames):
+            raise InvalidObservationError(
+                f"got {len(frames)} frames but {len(self.frames)} are integrated already; call reset() for a new episode")
+        for obs, tm, om in zip(frames[len(self.frames):], target_masks[len(self.frames):], other_masks[len(self.frames):]):
+            self.add_frame(obs, tm, om)
+        return self.run(task)
+
+    @staticmethod
+    def _stage(name: str, fn):
+        try:
+            return fn()
+        except AtapError:
+            raise
+        except Exception as e:  # a library failing on degenerate data: report it typed, with the stage
+            raise PerceptionError(f"perception stage '{name}' failed on this input ({type(e).__name__}: {e}); "
+                                  "the target cloud may be degenerate — add a view of the target") from e
