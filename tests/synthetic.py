@@ -132,3 +132,26 @@ def mug_trial(rng: np.random.Generator) -> MugTrial:
     center = np.array([xy[0], xy[1], H + 0.035]) + d * (r0 + r1) / 2
     slab = (center, np.array([r1 - r0, 0.11, 0.01]), rot_z(yaw))
     return MugTrial(T, (Vb, F), aff_b, aff_b.mean(0), slab, d, params)
+
+
+def lying_mug_trial(rng: np.random.Generator):
+    """A mug lying on its side (handle sideways to up), top view: (Frame, GT affordance centroid (3,))."""
+    V, F, aff, params = get_mug(rng)
+    phi = rng.uniform(np.pi / 3, np.pi)  # roll of the handle about the axis: sideways (π/2) … up (π)
+    Rx = np.array([[1, 0, 0], [0, np.cos(phi), -np.sin(phi)], [0, np.sin(phi), np.cos(phi)]])
+    Ry = np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0.0]])  # mug axis -> +x
+    R = rot_z(rng.uniform(-np.pi, np.pi)) @ Rx @ Ry
+    T = make_T(R, [0.45 + rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), 0.0])
+    T[2, 3] -= apply(T, V)[:, 2].min()  # rest on the table
+    return render((apply(T, V), F), top_view_pose()), apply(T, aff).mean(0)
+
+
+def flat_tool_trial(make, rng: np.random.Generator, support: float = 0.0):
+    """A knife / scissors (``make(rng, n_points)``) lying flat at a random yaw on the table or on a
+    support block ``support`` m high, top view: (Frame, GT affordance centroid (3,), model)."""
+    m = make(rng, n_points=300)
+    T = make_T(rot_z(rng.uniform(-np.pi, np.pi)), [0.45 + rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04), support])
+    V = apply(T, np.asarray(m.mesh.vertices))
+    blocks = [box_mesh([T[0, 3], T[1, 3], support / 2], [0.32, 0.2, support])] if support > 0 else []
+    f = render((V, np.asarray(m.mesh.faces)), top_view_pose(), blocks)
+    return f, apply(T, m.affordance_points).mean(0), m

@@ -16,7 +16,7 @@ from atap.perception.registration import (ObservedScene, RawHypothesis, ghost_po
 from atap.perception.shape_prior import MugModel, sample_surface
 from atap.perception.types import TaskSpec
 
-from synthetic import mug_trial, render, rot_z, top_view_pose
+from synthetic import flat_tool_trial, lying_mug_trial, mug_trial, render, rot_z, top_view_pose
 
 TASK = TaskSpec("mug", "handle", "mug-pour")
 
@@ -196,6 +196,28 @@ def test_acceptance_occluded_mug_10_trials():
 @pytest.mark.slow
 def test_acceptance_occluded_mug_50_trials():
     _check_acceptance(50)
+
+
+def test_lying_mug_top_view_best_hypothesis_finds_handle():
+    errs = []
+    for s in range(4):
+        f, truth = lying_mug_trial(np.random.default_rng(s))
+        st = PerceptionPipeline().step(f.obs, f.target, f.others, TASK)
+        assert "lying" in [c.params["pose_family"] for c in st.completions]
+        errs.append(_handle_error(st.best, truth))
+    assert max(errs) < 0.02, errs
+
+
+@pytest.mark.parametrize("category,affordance", [("knife", "handle"), ("scissors", "loop")])
+def test_flat_tools_top_view_best_hypothesis_finds_affordance(category, affordance):
+    from atap.sim.objects import make_knife, make_scissors
+
+    make = {"knife": make_knife, "scissors": make_scissors}[category]
+    for s, support in ((0, 0.0), (1, 0.05), (2, 0.0)):
+        f, truth, _ = flat_tool_trial(make, np.random.default_rng(s), support)
+        st = PerceptionPipeline().step(f.obs, f.target, f.others, TaskSpec(category, affordance, "x"))
+        assert _handle_error(st.best, truth) < 0.02
+        assert st.completions[0].params["support_height"] == pytest.approx(support, abs=0.003)
 
 
 # ------------------------------------------------------------------ pipeline state and robustness

@@ -49,4 +49,5 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
 
     if method not in METHODS:
         raise ConfigError(f"unknown method {method!r}; registered: {sorted(METHODS)}")
-    return METHODS[method](config, SimRobot(world), world, scene)
+    exclude = (scene.target_id,) if scene is not None else ()
+    return METHODS[method](config, SimRobot(world, grasp_exclude=exclude), world, scene)

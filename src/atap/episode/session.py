@@ -102,6 +102,7 @@ class Session:
         self.notes: list[str] = []
         self.state = None
         self.last_plan = None
+        self.last_view_plan = None
         self.done = False
         if isinstance(robot, AnyPose):
             self.notes.append("no robot model given: every view and grasp is assumed reachable")
@@ -137,7 +138,7 @@ class Session:
         notes.extend(getattr(state, "notes", []) or [])
         timings = {"perception_update": time.perf_counter() - t0, **dict(state.timings)}
         plan = self.view_policy.plan(state.hypotheses, state.weights, self.frames, state.boxes,
-                                     state.target_centroid, self.robot, self.t)
+                                     state.points.mean(axis=0), self.robot, self.t)
         self.last_plan = plan
         timings.update(plan.timings)
         hyps = [_hypothesis_summary(h, w) for h, w in zip(state.hypotheses, state.weights)]
@@ -145,6 +146,7 @@ class Session:
                          r_t=float(plan.r_t), decision="", n_candidates=plan.n_candidates,
                          n_feasible=plan.n_feasible, timings=timings, notes=notes)
         if not plan.terminate:
+            self.last_view_plan = plan
             scores = plan.chosen_scores()
             scores.update(n_candidates=plan.n_candidates, n_feasible=plan.n_feasible)
             rec.decision, rec.view = "view", {"T_base_cam": np.round(plan.next_view, 6).tolist(), **scores}
@@ -176,7 +178,7 @@ class Session:
     # ------------------------------------------------------------------ grasping
     def scene_points(self) -> np.ndarray:
         """(M, 3) observed non-target points (clutter + table) near the target, for grasp collisions."""
-        c = self.state.target_centroid
+        c = self.state.points.mean(axis=0)
         pts = []
         for obs, tm in zip(self.frames, self.target_masks):
             p, _ = backproject(obs.depth, obs.K, ~tm)
@@ -204,7 +206,7 @@ class Session:
         state = self.state
         cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
         try:
-            cands = self.grasp_generator.generate(state.target_points, self.scene_points(), self.rng,
+            cands = self.grasp_generator.generate(state.points, self.scene_points(), self.rng,
                                                   camera_positions=cams, view_ids=state.view_ids)
         except PerceptionError as e:
             rec.notes.append(f"grasp generation failed: {e}")

@@ -29,9 +29,12 @@ class SimRobot:
 
     name = "sim-panda"
 
-    def __init__(self, world, pregrasp_offset: float = 0.10):
+    def __init__(self, world, pregrasp_offset: float = 0.10, grasp_exclude: tuple[int, ...] = ()):
+        """grasp_exclude: bodies the open hand may touch at the grasp pose (the object being grasped;
+        a real stack would likewise drop the target's own points from its collision model)."""
         self.world = world
         self.pregrasp_offset = pregrasp_offset
+        self.grasp_exclude = tuple(grasp_exclude)
 
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
         return self.world.check_camera_pose(T_base_cam)
@@ -40,7 +43,8 @@ class SimRobot:
         """IK + collision at the grasp (fingers open to width + 1 cm) and at the pre-grasp offset."""
         T_hand = T_base_grasp @ invert(T_HAND_GRASP)
         opening = min(width + 0.01, PANDA_MAX_OPENING)
-        res = self.world.solve_hand_pose(T_hand, finger_width=opening, pos_tol=0.005, ang_tol_deg=3.0)
+        res = self.world.solve_hand_pose(T_hand, finger_width=opening, exclude=self.grasp_exclude,
+                                         pos_tol=0.005, ang_tol_deg=3.0)
         if not res.ok:
             return res
         pre = T_hand.copy()

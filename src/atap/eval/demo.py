@@ -52,7 +52,7 @@ def save_report(result, world, scene, out_png: str) -> None:
         _view_panel(fig.add_subplot(2, 4, 2), frames[-1], hyps, weights, f"last chosen view (t={len(frames) - 1})")
     ax = fig.add_subplot(2, 4, 3, projection="3d")
     if state is not None:
-        P = state.target_points
+        P = state.points
         ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=1, c="0.5", alpha=0.4, label="observed target")
         for k, h in enumerate(hyps):
             A = h.affordance_points
@@ -67,6 +67,7 @@ def save_report(result, world, scene, out_png: str) -> None:
         ax.legend(fontsize=7)
     ax.set_title("target cloud, hypotheses, verified points", fontsize=9)
     ax = fig.add_subplot(2, 4, 4, projection="3d")
+    plan = session.last_view_plan if session is not None else None
     if plan is not None and plan.candidates is not None and plan.scores is not None:
         pos = plan.candidates[:, :3, 3]
         ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], s=8, c="0.8", label="infeasible")
@@ -77,9 +78,9 @@ def save_report(result, world, scene, out_png: str) -> None:
             p = pos[plan.next_index]
             ax.scatter([p[0]], [p[1]], [p[2]], s=80, c="red", marker="*", label="v*")
         ax.legend(fontsize=7)
-        ax.set_title("view scores of the last planning step", fontsize=9)
+        ax.set_title(f"view scores at the last view step (t={plan.t})", fontsize=9)
     else:
-        ax.set_title("view scores: no view was scored at the last step\n(terminated before sampling)", fontsize=9)
+        ax.set_title("view scores: no view was scored (terminated at t=0)", fontsize=9)
     ax = fig.add_subplot(2, 4, 5)
     third = world.render(third_person_pose(world, scene.target_id))
     ax.imshow(third.rgb)

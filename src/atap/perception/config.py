@@ -171,7 +171,8 @@ class RegistrationConfig(_Stage):
     """Also try each sweep pose flipped 180° about the canonical long (x) axis (upside down)."""
 
     n_fine: int = 8
-    """Coarse candidates (distinct affordance placements, best coarse ρ first) refined by ICP."""
+    """Coarse candidates refined by ICP: the best coarse ρ first, skipping poses whose affordance
+    centroid is within merge_tol / 2 of an already chosen one (distinct starts)."""
 
     coarse_points: int = 600
     """Completion points used to score coarse poses (a fixed-seed subsample)."""
@@ -224,8 +225,8 @@ class RegistrationConfig(_Stage):
     """Seed of the Generator that subsamples the observed / completed points (determinism)."""
 
     tie_rho: float = 0.002
-    """Hypotheses with ρ within tie_rho of the best are equally plausible; among them the kept ones
-    are spread over the affordance placements (farthest-point order) instead of by ρ noise."""
+    """Hypotheses with ρ within tie_rho of the best are equally plausible (numerical noise of F, G,
+    R); when more than K distinct placements tie, the K medoids of the tied set are kept."""
 
     def __post_init__(self) -> None:
         c = type(self).__name__

@@ -43,9 +43,11 @@ the hypothesis set itself shrinks when the observation settles the affordance lo
   AND mean symmetric nearest-neighbour distance within ``merge_tol``) are one placement: greedy
   in ρ order, the best of a cluster is kept and ``merged`` counts its members. Placements that
   differ (e.g. handle on opposite sides) never merge.
-* **Top-K** – of the distinct survivors, K are kept: those tied with the best (ρ within
-  ``tie_rho``) in farthest-point order over their affordance centroids (spreading the kept
-  hypotheses over an equally plausible region, e.g. the shadow of an occluder), then by ρ.
+* **Top-K** – of the distinct survivors, the K best by ρ are kept. If more than K distinct
+  placements tie with the best (ρ within ``tie_rho``: the data cannot tell them apart, e.g. a
+  handle anywhere in an occluder's shadow), the K medoids of all tied raw hypotheses (over their
+  A^(k) centroids) are kept instead: the K placements that best represent the equally plausible
+  region, rather than an arbitrary pick by ρ noise.
 
 When one placement survives, w = (1) and H_t = 0.
 """
@@ -281,11 +283,22 @@ def _rot_x_pi() -> np.ndarray:
     return np.diag([1.0, -1.0, -1.0])
 
 
-def coarse_poses(completion: Completion, n_yaw: int, flips: bool) -> np.ndarray:
-    """(M, 4, 4) canonical → base initial poses: T_init · [pivot] · flip · R_z(θ) · [−pivot]."""
+def coarse_poses(completion: Completion, n_yaw: int, flips: bool,
+                 observed_centroid: np.ndarray | None = None) -> np.ndarray:
+    """(M, 4, 4) canonical → base initial poses: T_init · [pivot] · flip · R_z(θ) · [−pivot].
+
+    T_init = ``params['T_base_canon_init']``; a prior that gives none is centred on the observed
+    cloud (the completion's centroid moved onto ``observed_centroid``), pivot = its centroid.
+    """
     p = completion.params
-    T0 = np.asarray(p.get("T_base_canon_init", np.eye(4)), float)
-    pivot = np.asarray(p.get("pivot", np.asarray(completion.points).mean(0)), float)
+    centroid = np.asarray(completion.points, float).mean(0)
+    if "T_base_canon_init" in p:
+        T0 = np.asarray(p["T_base_canon_init"], float)
+    else:
+        T0 = np.eye(4)
+        if observed_centroid is not None:
+            T0[:3, 3] = np.asarray(observed_centroid, float) - centroid
+    pivot = np.asarray(p.get("pivot", centroid), float)
     th = 2 * np.pi * np.arange(n_yaw) / n_yaw
     c, s = np.cos(th), np.sin(th)
     Rz = np.zeros((n_yaw, 3, 3))
@@ -469,7 +482,7 @@ class MultiHypothesisRegistration:
                 amask = np.ones(len(P), bool)
             tree = cKDTree(P)
             sub = np.sort(rng.choice(len(P), min(cfg.coarse_points, len(P)), replace=False))
-            S0 = coarse_poses(comp, cfg.n_yaw, cfg.flips)
+            S0 = coarse_poses(comp, cfg.n_yaw, cfg.flips, obs.mean(0))
             _, _, _, rho0, _ = self._score(S0, P[sub], tree, obs_coarse, scene)
             # distinct coarse starts (NMS at merge_tol / 2 on the affordance centroid), best coarse ρ first
             aff_c = _sim_apply(S0, np.broadcast_to(P[amask].mean(0, keepdims=True), (len(S0), 1, 3)))[:, 0]

@@ -313,20 +313,13 @@ class MugModel:
                 r_out = self._shrink_to_free_space(cen, r_out, support, height, fs, support_tree)
             q = dict(q0, radius=r_out, height=float(height))
             fits.append(_Fit(q, make_T(np.eye(3), [cen[0], cen[1], support]), np.array([0.0, 0.0, height / 2]), "upright"))
-        # lying on its side: axis horizontal along the footprint's major direction; radius and
-        # axis height from a circle fit to the cross-section (v, z) (the handle is an outlier)
-        xy = P[:, :2] - P[:, :2].mean(0)
-        evals, evecs = np.linalg.eigh(xy.T @ xy / len(xy))
-        u = np.array([evecs[0, 1], evecs[1, 1], 0.0])
-        v = np.array([-u[1], u[0], 0.0])
-        su, sv = xy @ u[:2], xy @ v[:2]
-        lo_u, hi_u = np.percentile(su, [0.5, 99.5])
-        if frac_up < 0.7 and evals[1] > 1.2 * evals[0] and len(P) >= 8:
-            (cv, cz), r, inl_l = ransac_circle(np.column_stack([sv, P[:, 2]]), tol=0.004, rng=rng)
-            if inl_l.mean() >= 0.3 and abs(cz - (support + r)) < 0.01 and hi_u - lo_u > 0.04:
-                r = float(np.clip(r + 0.0005, 0.015, 0.09))
-                h = float(np.clip(hi_u - lo_u, 0.04, 0.2))
-                mid = P[:, :2].mean(0) + u[:2] * 0.5 * (lo_u + hi_u) + v[:2] * cv
+        # lying on its side: the axis is the horizontal direction whose cross-section's upper
+        # envelope (max z per 3 mm bin across it) is best a circle resting on the support
+        # (36 directions, 5° apart; the handle is a RANSAC outlier)
+        if frac_up < 0.7 and len(P) >= 8:
+            lying = self._fit_lying(P, support, rng)
+            if lying is not None:
+                r, h, mid, u = lying
                 ex, ez = np.array([0.0, 0.0, 1.0]), u
                 R = np.column_stack([ex, np.cross(ez, ex), ez])
                 pivot = np.array([0.0, 0.0, h / 2])
@@ -337,6 +330,33 @@ class MugModel:
             q = dict(q0, height=float(max(height, 0.03)))
             fits.append(_Fit(q, make_T(np.eye(3), [c[0], c[1], support]), np.array([0.0, 0.0, q["height"] / 2]), "upright"))
         return fits
+
+    @staticmethod
+    def _fit_lying(P: np.ndarray, support: float, rng: np.random.Generator, n_dir: int = 36):
+        """(radius, length, axis-midpoint xy (2,), axis direction (3,)) of a lying body, or None."""
+        c0 = P[:, :2].mean(0)
+        xy = P[:, :2] - c0
+        best = None
+        for th in np.pi * np.arange(n_dir) / n_dir:
+            u = np.array([np.cos(th), np.sin(th)])
+            v = np.array([-u[1], u[0]])
+            su, sv = xy @ u, xy @ v
+            bins = np.floor(sv / 0.003).astype(np.int64)
+            order = np.lexsort((-P[:, 2], bins))
+            first = order[np.concatenate([[True], np.diff(bins[order]) != 0])]
+            if len(first) < 6:
+                continue
+            env = np.column_stack([sv[first], P[first, 2]])
+            (cv, cz), r, inl = ransac_circle(env, tol=0.003, rng=rng, n_iter=64)
+            lo_u, hi_u = np.percentile(su, [0.5, 99.5])
+            if abs(cz - (support + r)) > 0.008 or hi_u - lo_u < 0.04 or inl.mean() < 0.6:
+                continue
+            score = inl.mean()
+            if best is None or score > best[0]:
+                mid = c0 + u * 0.5 * (lo_u + hi_u) + v * cv
+                best = (score, float(np.clip(r + 0.0005, 0.015, 0.09)), float(np.clip(hi_u - lo_u, 0.04, 0.2)),
+                        mid, np.array([u[0], u[1], 0.0]))
+        return None if best is None else best[1:]
 
     @staticmethod
     def _shrink_to_free_space(cen, r, support, height, fs: FreeSpace, support_tree, max_frac=0.05) -> float:

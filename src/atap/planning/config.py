@@ -82,6 +82,12 @@ class PlannerConfig:
     far: float = 2.0
     """Far clip (m): points with camera depth z > far are outside the view frustum (sensor range)."""
 
+    visited_tol_m: float = 0.03
+    """Candidates closer than this (m) to an acquired camera position (and within visited_tol_deg of its
+    optical axis) are dropped from V_t: re-taking a view adds no new evidence."""
+    visited_tol_deg: float = 10.0
+    """Angular tolerance (deg) of the visited-view test."""
+
     def __post_init__(self) -> None:
         self.validate()
 

@@ -256,6 +256,19 @@ class PlanDecision:
         }
 
 
+def visited_views(T_cands: np.ndarray, frames: Sequence[Observation], cfg: PlannerConfig) -> np.ndarray:
+    """(M,) bool: candidates within cfg.visited_tol_m and cfg.visited_tol_deg of a frame already
+    acquired. Such a view adds no new depth evidence, so it is removed from V_t."""
+    if len(T_cands) == 0:
+        return np.zeros(0, bool)
+    P = np.array([f.T_base_cam[:3, 3] for f in frames])
+    Z = np.array([f.T_base_cam[:3, 2] for f in frames])
+    d = np.linalg.norm(T_cands[:, None, :3, 3] - P[None], axis=2)
+    cos = np.einsum("mi,fi->mf", T_cands[:, :3, 2], Z)
+    near = (d < cfg.visited_tol_m) & (cos > np.cos(np.deg2rad(cfg.visited_tol_deg)))
+    return near.any(axis=1)
+
+
 class ViewPlanner:
     """ATAP's affordance-targeted NBV planner: verify → terminate? → V → V_t → v*.
 
@@ -316,6 +329,7 @@ class ViewPlanner:
         t0 = time.perf_counter()
         cands = view_candidates(target_centroid, cfg)
         feas, reach = feasible_views(cands, checker)
+        feas = feas[~visited_views(cands[feas], frames, cfg)]
         timings["feasibility"] = time.perf_counter() - t0
         dec.candidates, dec.feasible, dec.reach = cands, feas, reach
         if len(feas) == 0:
