@@ -147,7 +147,7 @@ def test_refutation_by_free_space_and_by_fit():
     assert order == [0] and notes
 
 
-def test_top_K_keeps_K_medoids_of_an_equally_plausible_region():
+def test_top_K_covers_an_equally_plausible_region_from_its_centre():
     cfg = RegistrationConfig(K=3)
     ang = np.deg2rad(np.arange(-60, 61, 15))  # 9 tied placements on a 6 cm arc
     raw = [_raw([0.45 + 0.06 * np.cos(a), 0.06 * np.sin(a), 0.05], -0.001) for a in ang]
@@ -163,10 +163,12 @@ def _handle_error(h, truth):
     return float(np.linalg.norm(h.affordance_points.mean(0) - truth))
 
 
-def _acceptance(n_trials: int):
+def _acceptance(n_trials: int, seed0: int = 100):
+    """Rates over random occluded-mug trials: (handle hidden in the top view, top view has a
+    hypothesis within 2 cm, top-view H_t > 0.5, after the side view best within 2 cm and H_t < 0.1)."""
     covered = high = resolved = hidden = 0
     for s in range(n_trials):
-        rng = np.random.default_rng(100 + s)
+        rng = np.random.default_rng(seed0 + s)
         tr = mug_trial(rng)
         pp = PerceptionPipeline()
         top = tr.top()
@@ -181,21 +183,22 @@ def _acceptance(n_trials: int):
     return hidden / n_trials, covered / n_trials, high / n_trials, resolved / n_trials
 
 
-def _check_acceptance(n):
-    hidden, covered, high, resolved = _acceptance(n)
+def _check_acceptance(n, seed0=100):
+    hidden, covered, high, resolved = _acceptance(n, seed0)
     assert hidden >= 0.9, f"handle visible in the top view in {1 - hidden:.0%} of trials (bad test scene)"
     assert covered >= 0.9, f"top view: a hypothesis within 2 cm in only {covered:.0%} of trials"
     assert high >= 0.9, f"top view: H_t > 0.5 in only {high:.0%} of trials"
     assert resolved >= 0.9, f"after the side view: best within 2 cm and H_t < 0.1 in only {resolved:.0%}"
 
 
-def test_acceptance_occluded_mug_10_trials():
-    _check_acceptance(10)
+def test_acceptance_occluded_mug_50_trials():
+    """Top view with the handle under an occluder, then a side view showing it (≈ 15 s)."""
+    _check_acceptance(50)
 
 
 @pytest.mark.slow
-def test_acceptance_occluded_mug_50_trials():
-    _check_acceptance(50)
+def test_acceptance_occluded_mug_200_more_trials():
+    _check_acceptance(200, seed0=1000)
 
 
 def test_lying_mug_top_view_best_hypothesis_finds_handle():

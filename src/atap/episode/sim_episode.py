@@ -123,8 +123,9 @@ def run_session_in_world(world, scene, method, config, instruction: str | None =
 
 
 def run_episode(world, scene, method: str = "atap", config=None, instruction: str | None = None,
-                progress=None) -> EpisodeResult:
-    """One episode: closed loop with ``method`` from the initial view, then execute its grasp."""
+                progress=None, execute: bool = True) -> EpisodeResult:
+    """One episode: closed loop with ``method`` from the initial view, then execute its grasp
+    (``execute=False`` stops after the decision: GS/FGS are then False and execution is empty)."""
     from atap.episode.config import ATAPConfig
 
     config = config or ATAPConfig()
@@ -145,7 +146,7 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
         predicted = session.state.hypotheses[plan.k_star if plan is not None else 0].affordance_points
     outcome = None
     t1 = time.perf_counter()
-    if isinstance(decision, GraspDecision) and decision.ok:
+    if execute and isinstance(decision, GraspDecision) and decision.ok:
         outcome = execute_grasp(world, decision.T_base_grasp, decision.width, target)
     exec_time = time.perf_counter() - t1
     stage, reason = classify_failure(world, target, decision, outcome, perception_ok, predicted)

@@ -43,11 +43,13 @@ the hypothesis set itself shrinks when the observation settles the affordance lo
   AND mean symmetric nearest-neighbour distance within ``merge_tol``) are one placement: greedy
   in ρ order, the best of a cluster is kept and ``merged`` counts its members. Placements that
   differ (e.g. handle on opposite sides) never merge.
-* **Top-K** – of the distinct survivors, the K best by ρ are kept. If more than K distinct
-  placements tie with the best (ρ within ``tie_rho``: the data cannot tell them apart, e.g. a
-  handle anywhere in an occluder's shadow), the K medoids of all tied raw hypotheses (over their
-  A^(k) centroids) are kept instead: the K placements that best represent the equally plausible
-  region, rather than an arbitrary pick by ρ noise.
+* **Top-K** – the first K distinct representatives are kept. Merging runs over the hypotheses
+  tied with the best (ρ within ``tie_rho``: the data cannot tell them apart, e.g. a handle
+  anywhere in an occluder's shadow) first, most central placement first (smallest summed distance
+  of its A^(k) centroid to the other tied ones), then over the rest by ρ. So a cluster is
+  represented by its best member, among equals by its central one, and when more than K
+  equally plausible placements exist the kept ones cover that region from its centre outwards
+  instead of being an arbitrary pick by ρ noise.
 
 When one placement survives, w = (1) and H_t = 0.
 """
@@ -355,28 +357,6 @@ def same_placement(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
     return bool(0.5 * (da.mean() + db.mean()) < tol)
 
 
-def _medoids(x: np.ndarray, weight: np.ndarray, k: int) -> list[int]:
-    """Indices of k medoids of points x (n, 3): minimise Σ_i weight_i · min_m ||x_i − x_m||.
-
-    Exhaustive for C(n, k) ≤ 5000 combinations, else greedy (add the best medoid one at a time).
-    """
-    from itertools import combinations
-    from math import comb
-
-    D = np.linalg.norm(x[:, None] - x[None], axis=2)
-    n = len(x)
-    if comb(n, k) <= 5000:
-        combos = np.array(list(combinations(range(n), k)))
-        cost = (D[:, combos].min(2) * weight[:, None]).sum(0)  # (n, C) → (C,)
-        return [int(i) for i in combos[int(np.argmin(cost))]]
-    chosen: list[int] = []
-    for _ in range(k):
-        rest = [j for j in range(n) if j not in chosen]
-        cost = [(D[:, chosen + [j]].min(1) * weight).sum() for j in rest]
-        chosen.append(rest[int(np.argmin(cost))])
-    return chosen
-
-
 def select_hypotheses(raw: Sequence[RawHypothesis], config: RegistrationConfig
                       ) -> tuple[list[int], list[int], dict, list[str]]:
     """Refute, merge and keep top-K (see the module docstring).
@@ -399,20 +379,19 @@ def select_hypotheses(raw: Sequence[RawHypothesis], config: RegistrationConfig
     best = raw[alive[0]].rho
     survivors = [i for i in alive if best - raw[i].rho <= cfg.prune_delta_rho]
     dropped["delta_rho"] = len(alive) - len(survivors)
-    reps, counts = _merge(raw, survivors, cfg.merge_tol)
+    # Merge order: the hypotheses tied with the best (ρ within tie_rho: the data cannot tell them
+    # apart) come first, most central placement first (centrality = summed distance of its A^(k)
+    # centroid to the other tied centroids), then the rest by ρ. A cluster is thus represented
+    # by its best member, and among equals by its central one; the kept set covers an equally
+    # plausible region (e.g. an occluder's shadow) from its centre outwards.
+    tied = [i for i in survivors if best - raw[i].rho <= cfg.tie_rho]
+    if len(tied) > 1:
+        c = np.array([raw[i].aff_points.mean(0) for i in tied])
+        central = np.linalg.norm(c[:, None] - c[None], axis=2).sum(1)
+        tied = [tied[j] for j in np.argsort(central, kind="stable")]
+    reps, counts = _merge(raw, tied + [i for i in survivors if i not in tied], cfg.merge_tol)
     dropped["merged"] = len(survivors) - len(reps)
-    # top-K. If more than K distinct placements tie with the best (ρ within tie_rho: the data
-    # cannot tell them apart), keep the K medoids of ALL tied raw hypotheses: the K placements
-    # that best represent the equally plausible region; remaining slots go by ρ.
-    tied_reps = [i for i in reps if best - raw[i].rho <= cfg.tie_rho]
-    if len(tied_reps) > cfg.K:
-        tied = [i for i in survivors if best - raw[i].rho <= cfg.tie_rho]
-        med = _medoids(np.array([raw[i].aff_points.mean(0) for i in tied]), np.ones(len(tied)), cfg.K)
-        order = [tied[j] for j in med]
-        order, counts = _merge(raw, order + [i for i in survivors if i not in order], cfg.merge_tol)
-        order = order[:cfg.K]
-    else:
-        order = reps[:cfg.K]
+    order = reps[:cfg.K]
     dropped["beyond_K"] = len(reps) - len(order)
     order.sort(key=lambda i: -raw[i].rho)
     return order, [counts[i] for i in order], dropped, notes

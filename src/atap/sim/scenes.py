@@ -1,12 +1,30 @@
 """Seeded cluttered scenes for the three benchmark tasks (paper Sec. V.A).
 
 ``sample_scene(task, seed)`` builds a :class:`~atap.sim.world.World` with the task's target at a
-random pose (mugs may lie on their side; knives and scissors rest on a 5 cm support rail), 4–8
-clutter objects of which a random share is placed on the camera side of the affordance to
-occlude it from the initial top-down view, settles the physics, and rejects scenes no method
-could solve (target not visible from the initial view, or no collision-free reachable grasp on
-the GT affordance — checked with GT, as active_grasp does). Every random draw comes from
-``numpy.random.default_rng([seed, attempt])``, so a seed always gives the same scene.
+random pose (mugs may lie on their side; knives and scissors rest on a 5 cm support rail) and
+4–8 clutter objects, settles the physics, and rejects scenes no method could solve.
+
+Occlusion. The paper's affordances are "occluded by surrounding clutter or the object's own
+pose". Each seed draws one *occlusion mode* (``SceneConfig.mode_weights``, per target category):
+
+* ``"none"``  — clutter is kept off the line of sight camera → affordance (and 6 cm away from it):
+  the affordance is (almost) fully visible from the initial top-down view (low o_aff);
+* ``"stand"`` — a cake stand (plate of radius 8–11 cm on a central column, 12–18 cm high) stands
+  beside the target with its plate overhanging the affordance: hidden from above, visible (and
+  graspable) from the side, under the plate (high o_aff);
+* ``"pose"``  — mugs only: the mug lies on its side with the handle turned toward the table, so its
+  own body hides the handle from above (own-pose occlusion, moderate to high o_aff);
+* ``"boxes"`` — 1–3 tall boxes / bottles stand right next to the affordance on the camera side
+  (moderate occlusion; strong where the target is far from the image centre).
+
+The mode is drawn from ``default_rng([seed])`` once per seed; rejected draws are resampled within
+the same mode, so the modes' shares do not depend on which scenes happen to be rejected.
+
+Rejection (``Scene.rejected`` counts the reasons): anything left moving or off the table after
+settling, the target not visible in the initial view, or no collision-free, reachable grasp on the
+GT affordance (:func:`gt_affordance_grasps`, GT meshes, as active_grasp does). Every random draw
+of attempt ``a`` comes from ``numpy.random.default_rng([seed, a])``, so a seed always gives the
+same scene.
 """
 
 from __future__ import annotations
@@ -44,25 +62,43 @@ TASKS: dict[str, TaskDef] = {
     "scissors-cut": TaskDef("scissors-cut", "scissors", "loop", "cut the paper"),
 }
 
+OCCLUSION_MODES = ("none", "stand", "pose", "boxes")   #: see the module docstring
+
+
+def _default_mode_weights() -> dict[str, dict[str, float]]:
+    return {
+        "mug": {"none": 0.30, "stand": 0.30, "pose": 0.20, "boxes": 0.20},
+        "knife": {"none": 0.32, "stand": 0.40, "boxes": 0.28},
+        "scissors": {"none": 0.32, "stand": 0.40, "boxes": 0.28},
+    }
+
 
 @dataclass(frozen=True)
 class SceneConfig:
     """How scenes are drawn."""
 
     n_clutter: tuple[int, int] = (4, 8)
-    """Inclusive range of the number of clutter objects."""
-    p_occlude: float = 0.55
-    """Probability that a scene places occluders on the camera side of the affordance."""
-    n_occluders: tuple[int, int] = (1, 3)
-    """Inclusive range of occluders in such a scene (taken from the clutter count)."""
+    """Inclusive range of the number of clutter objects (occluders included)."""
+    mode_weights: dict = field(default_factory=_default_mode_weights)
+    """Target category -> {occlusion mode: probability} (normalised; modes in OCCLUSION_MODES, "pose"
+    only for mugs). A category not listed uses {"none": 0.5, "boxes": 0.5}."""
+    n_box_occluders: tuple[int, int] = (1, 3)
+    """Inclusive range of tall boxes / bottles placed next to the affordance in the "boxes" mode."""
     p_mug_on_side: float = 0.25
-    """Probability that a mug lies on its side (random roll about its axis)."""
+    """Probability that a mug lies on its side in the modes other than "pose" (handle then not toward
+    the table: sideways or up)."""
+    stand_height: tuple[float, float] = (0.12, 0.18)
+    """Range of the cake stand's plate height (m); raised to clear the target's top by >= 3 cm."""
+    stand_radius: tuple[float, float] = (0.08, 0.11)
+    """Range of the cake stand's plate radius (m)."""
+    keep_out: float = 0.06
+    """Non-occluding clutter keeps its footprint this far (m, xy) from the GT affordance."""
     min_target_pixels: int = 150
     """The target must cover at least this many pixels of the initial view."""
     check_solvable: bool = True
     """Reject scenes without a collision-free, reachable grasp on the GT affordance."""
     max_attempts: int = 25
-    """Attempts (each a fresh draw) before giving up with an error."""
+    """Attempts (each a fresh draw, same occlusion mode) before giving up with an error."""
     settle_steps: int = 1500
     """Maximum physics steps to let the scene come to rest."""
 
@@ -70,10 +106,26 @@ class SceneConfig:
         lo, hi = self.n_clutter
         if not 0 <= lo <= hi:
             raise ConfigError(f"n_clutter={self.n_clutter}: need 0 <= low <= high")
-        if not 0.0 <= self.p_occlude <= 1.0 or not 0.0 <= self.p_mug_on_side <= 1.0:
-            raise ConfigError("p_occlude and p_mug_on_side must lie in [0, 1]")
+        lo, hi = self.n_box_occluders
+        if not 1 <= lo <= hi:
+            raise ConfigError(f"n_box_occluders={self.n_box_occluders}: need 1 <= low <= high")
+        if not 0.0 <= self.p_mug_on_side <= 1.0:
+            raise ConfigError("p_mug_on_side must lie in [0, 1]")
+        for cat, w in self.mode_weights.items():
+            bad = set(w) - set(OCCLUSION_MODES)
+            if bad or any(v < 0 for v in w.values()) or sum(w.values()) <= 0:
+                raise ConfigError(f"mode_weights[{cat!r}]={w}: need non-negative weights (positive sum) over "
+                                  f"{OCCLUSION_MODES}")
+            if cat != "mug" and w.get("pose", 0) > 0:
+                raise ConfigError(f"mode_weights[{cat!r}]: the 'pose' mode exists for mugs only")
         if self.max_attempts < 1:
             raise ConfigError("max_attempts must be >= 1")
+
+    def weights_for(self, category: str) -> dict[str, float]:
+        """Normalised {mode: probability} of a target category."""
+        w = self.mode_weights.get(category, {"none": 0.5, "boxes": 0.5})
+        total = float(sum(w.values()))
+        return {m: float(w[m]) / total for m in OCCLUSION_MODES if w.get(m, 0) > 0}
 
 
 @dataclass
@@ -89,6 +141,10 @@ class Scene:
     o_aff: float
     occluded_mode: bool
     rejected: dict[str, int] = field(default_factory=dict)
+    mode: str = "none"
+    """Occlusion mode of the draw (OCCLUSION_MODES)."""
+    occluder_ids: list[int] = field(default_factory=list)
+    """The clutter placed to occlude the affordance (stand, boxes); a subset of clutter_ids."""
 
     @property
     def o_aff_bin(self) -> str:
@@ -97,14 +153,15 @@ class Scene:
     def summary(self) -> dict:
         """JSON-able summary."""
         return {"task": self.task.task_id, "seed": self.seed, "attempt": self.attempt, "o_aff": round(self.o_aff, 4),
-                "o_aff_bin": self.o_aff_bin, "n_clutter": len(self.clutter_ids), "occluded_mode": self.occluded_mode,
-                "rejected": dict(self.rejected)}
+                "o_aff_bin": self.o_aff_bin, "mode": self.mode, "n_clutter": len(self.clutter_ids),
+                "occluded_mode": self.occluded_mode, "rejected": dict(self.rejected)}
 
 
 class SceneRejected(Exception):
     """Internal: the drawn scene is unusable; the reason names why (counted in Scene.rejected)."""
 
 
+# ============================================================================ models
 def _footprint_radius(model: ObjectModel, R: np.ndarray) -> float:
     v = model.mesh.vertices @ R.T
     return float(np.max(np.linalg.norm(v[:, :2], axis=1)))
@@ -135,16 +192,53 @@ def _occluder(rng: np.random.Generator) -> ObjectModel:
     return _tall_box(rng) if rng.random() < 0.6 else make_bottle(rng)
 
 
-class _Placer:
-    """Non-overlapping placement: clutter as discs, the target as its exact xy footprint points."""
+def _cylinder(r0: float, r1: float, z0: float, z1: float, sections: int = 40) -> trimesh.Trimesh:
+    """Convex (truncated) cone of radius r0 at z0 and r1 at z1."""
+    t = np.linspace(0.0, 2 * np.pi, sections, endpoint=False)
+    ring = np.stack([np.cos(t), np.sin(t)], axis=1)
+    pts = np.concatenate([np.column_stack([r0 * ring, np.full(sections, z0)]),
+                          np.column_stack([r1 * ring, np.full(sections, z1)])])
+    return trimesh.convex.convex_hull(pts)
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray):
-        self.lo, self.hi = lo, hi
+
+def make_cake_stand(rng: np.random.Generator, plate_height: float, plate_radius: float) -> ObjectModel:
+    """Cake stand: a round base (radius 3.5–4.5 cm), a central column (radius 1.0–1.4 cm) and a plate
+    of ``plate_radius`` whose underside is at ``plate_height`` (object frame: z up, origin under the axis).
+
+    Three convex collision pieces; a ceramic look, 0.6–1.0 kg (the centre of mass lies on the axis,
+    so the stand is stable although the plate overhangs its base).
+    """
+    rb, tb = rng.uniform(0.035, 0.045), rng.uniform(0.010, 0.014)
+    rc, tp = rng.uniform(0.010, 0.014), rng.uniform(0.008, 0.012)
+    base = _cylinder(rb, rb - 0.004, 0.0, tb)
+    column = _cylinder(rc, rc * 0.85, tb - 0.001, plate_height + 0.001, 24)
+    plate = _cylinder(plate_radius - 0.004, plate_radius, plate_height, plate_height + tp, 48)
+    pieces = [base, column, plate]
+    grey = rng.uniform(0.8, 0.97)
+    rgba = (float(grey), float(grey * rng.uniform(0.9, 1.0)), float(grey * rng.uniform(0.85, 1.0)), 1.0)
+    m = ObjectModel(name="cake_stand", category="cake_stand",
+                    parts=[Part("body", trimesh.util.concatenate(pieces), [p.copy() for p in pieces])],
+                    rgba=rgba, mass=float(rng.uniform(0.6, 1.0)))
+    m.params = {"generator": "cake_stand", "base_radius": float(rb), "column_radius": float(rc),
+                "plate_height": float(plate_height), "plate_radius": float(plate_radius), "plate_thickness": float(tp)}
+    return m
+
+
+# ============================================================================ placement
+class _Placer:
+    """Non-overlapping placement on the table: clutter as discs, the target (and its support) as its
+    exact xy footprint points. Discs must lie on the table top, ``edge`` (m) inside its border."""
+
+    def __init__(self, edge: float = 0.03):
+        cx, cy = layout.TABLE_CENTER_XY
+        sx, sy = layout.TABLE_SIZE
+        self.lo = np.array([cx - sx / 2 + edge, cy - sy / 2 + edge])
+        self.hi = np.array([cx + sx / 2 - edge, cy + sy / 2 - edge])
         self.discs: list[tuple[np.ndarray, float]] = []
         self.footprint = np.zeros((0, 2))
 
     def free(self, xy: np.ndarray, r: float, margin: float = 0.008) -> bool:
-        if np.any(xy < self.lo[:2] - 0.08) or np.any(xy > self.hi[:2] + 0.08):
+        if np.any(xy - r < self.lo) or np.any(xy + r > self.hi):
             return False
         if len(self.footprint) and np.min(np.linalg.norm(self.footprint - xy, axis=1)) < r + margin:
             return False
@@ -157,27 +251,37 @@ class _Placer:
         self.footprint = np.concatenate([self.footprint, points_xy])
 
 
-def _target_rotation(task: TaskDef, rng: np.random.Generator, cfg: SceneConfig) -> tuple[np.ndarray, bool]:
+def _draw_mode(task: TaskDef, seed: int, cfg: SceneConfig) -> str:
+    w = cfg.weights_for(task.category)
+    modes = list(w)
+    return modes[int(np.random.default_rng([seed]).choice(len(modes), p=[w[m] for m in modes]))]
+
+
+def _target_rotation(task: TaskDef, mode: str, rng: np.random.Generator, cfg: SceneConfig) -> np.ndarray:
+    """Target orientation. Mugs on their side: the handle (object +x) ends up pointing along
+    (cos ρ, 0, sin ρ) before the yaw; ρ near -90° = handle toward the table."""
     yaw = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi))
-    if task.category == "mug" and rng.random() < cfg.p_mug_on_side:
-        roll = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi))   # handle direction about the axis
-        return (yaw * Rotation.from_euler("x", np.pi / 2) * roll).as_matrix(), True
-    return yaw.as_matrix(), False
+    if task.category != "mug":
+        return yaw.as_matrix()
+    if mode == "pose":
+        roll = -np.pi / 2 + rng.choice([-1.0, 1.0]) * rng.uniform(np.deg2rad(25), np.deg2rad(55))
+    elif rng.random() < cfg.p_mug_on_side:
+        roll = np.pi / 2 + rng.uniform(-np.deg2rad(80), np.deg2rad(80))   # handle sideways .. up
+    else:
+        return yaw.as_matrix()
+    return (yaw * Rotation.from_euler("x", np.pi / 2) * Rotation.from_euler("z", roll)).as_matrix()
 
 
-def _support_for(model: ObjectModel, R: np.ndarray) -> tuple[ObjectModel, np.ndarray]:
-    """A rail of height SUPPORT_HEIGHT under the object's long axis (narrower than its handle),
-    and the rail's yaw rotation. Fingers closing on the handle pass beside the rail."""
-    v = model.mesh.vertices
-    length = float(np.ptp(v[:, 0]))
-    width = 0.010
-    rail = _box_model("support", np.array([0.8 * length, width, layout.SUPPORT_HEIGHT]))
-    return rail, R
+def _support_for(model: ObjectModel) -> ObjectModel:
+    """A rail of height SUPPORT_HEIGHT and 1 cm width under the object's long (x) axis, 80 % of its
+    length, centred under it. Fingers closing on a handle, or through a scissors loop, pass beside it."""
+    length = float(np.ptp(model.mesh.vertices[:, 0]))
+    return _box_model("support", np.array([0.8 * length, 0.010, layout.SUPPORT_HEIGHT]))
 
 
-def _place_target(world: World, task: TaskDef, model: ObjectModel, rng: np.random.Generator, placer: _Placer,
-                  cfg: SceneConfig) -> tuple[int, int | None, bool]:
-    R, on_side = _target_rotation(task, rng, cfg)
+def _place_target(world: World, task: TaskDef, model: ObjectModel, mode: str, rng: np.random.Generator,
+                  placer: _Placer, cfg: SceneConfig) -> tuple[int, int | None]:
+    R = _target_rotation(task, mode, rng, cfg)
     r = _footprint_radius(model, R)
     lo, hi = layout.WORKSPACE_MIN[:2] + r, layout.WORKSPACE_MAX[:2] - r
     xy = rng.uniform(lo, np.maximum(hi, lo + 1e-3))
@@ -185,88 +289,196 @@ def _place_target(world: World, task: TaskDef, model: ObjectModel, rng: np.rando
     support_id = None
     z = 0.0
     if task.category in ("knife", "scissors"):
-        rail, R_rail = _support_for(model, R)
+        rail = _support_for(model)
         v = model.mesh.vertices
         centre_x = float((v[:, 0].max() + v[:, 0].min()) / 2)
-        T_obj = make_T(R, np.r_[xy, 0.0])
-        rail_xy = apply(T_obj, np.array([[centre_x, 0.0, 0.0]]))[0, :2]
-        support_id = world.add_object(rail, make_T(R_rail, np.r_[rail_xy, 0.0]), fixed=True)
+        rail_xy = apply(make_T(R, np.r_[xy, 0.0]), np.array([[centre_x, 0.0, 0.0]]))[0, :2]
+        support_id = world.add_object(rail, make_T(R, np.r_[rail_xy, 0.0]), fixed=True)
         z = layout.SUPPORT_HEIGHT
     target_id = world.add_object(model, _rest_on(model, R, xy, z))
-    return target_id, support_id, on_side
+    return target_id, support_id
 
 
-def _place_clutter(world: World, models: list[ObjectModel], occluders: list[ObjectModel], aff_xy: np.ndarray,
-                   rng: np.random.Generator, placer: _Placer) -> list[int]:
-    """Occluders go on the camera side of the affordance (between it and the camera's ground
-    point, a few cm away); the rest anywhere free in the workspace."""
+def _camera_eye() -> np.ndarray:
+    return np.asarray(layout.INITIAL_CAMERA_EYE, float)
+
+
+def _ray_xy_at(points: np.ndarray, z: float, eye: np.ndarray) -> np.ndarray:
+    """(N, 2) where the segments eye → points (N, 3) cross height z (points below z < eye z)."""
+    s = (eye[2] - z) / np.maximum(eye[2] - points[:, 2], 1e-6)
+    return eye[:2] + s[:, None] * (points[:, :2] - eye[:2])
+
+
+def _shadows(xy: np.ndarray, r: float, height: float, aff: np.ndarray, eye: np.ndarray) -> bool:
+    """Could a solid of footprint disc (xy, r) and ``height`` hide any of the points aff (N, 3)
+    from the eye? (Tests the sight lines at 8 heights from the points up to ``height``.)"""
+    for z in np.linspace(0.0, height, 8):
+        below = aff[:, 2] < z
+        if below.any() and np.min(np.linalg.norm(_ray_xy_at(aff[below], z, eye) - xy, axis=1)) < r + 0.01:
+            return True
+    return False
+
+
+def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer: _Placer,
+                 cfg: SceneConfig) -> int:
+    """A cake stand whose plate hides the affordance from the initial camera while part of the
+    target stays in view; its base and column keep clear of the target. Raises SceneRejected."""
+    eye = _camera_eye()
+    aff = world.affordance_points_world(target_id)
+    tgt = apply(world.object_pose(target_id), world.model(target_id).mesh.vertices)
+    top = float(tgt[:, 2].max())
+    lo_h = max(cfg.stand_height[0], top + 0.03)
+    h = float(rng.uniform(lo_h, max(cfg.stand_height[1], lo_h + 0.02)))
+    R = float(rng.uniform(*cfg.stand_radius))
+    model = make_cake_stand(rng, h, R)
+    rb = model.params["base_radius"]
+    c_aff = aff.mean(axis=0)
+    out = c_aff[:2] - tgt[:, :2].mean(axis=0)          # from the target's centre toward its affordance
+    out = out / max(np.linalg.norm(out), 1e-6)
+    aff_at_plate = _ray_xy_at(aff, h, eye)             # sight lines of the affordance at the plate's height
+    sample = tgt[np.linspace(0, len(tgt) - 1, min(len(tgt), 400)).astype(int)]
+    tgt_at_plate = _ray_xy_at(sample[sample[:, 2] < h], h, eye)
+    for _ in range(60):
+        ang = rng.uniform(-0.9, 0.9)
+        d = np.array([np.cos(ang) * out[0] - np.sin(ang) * out[1], np.sin(ang) * out[0] + np.cos(ang) * out[1]])
+        centre = aff_at_plate.mean(axis=0) + d * rng.uniform(0.3, 0.8) * R
+        hidden = np.mean(np.linalg.norm(aff_at_plate - centre, axis=1) < R - 0.005)
+        seen = np.mean(np.linalg.norm(tgt_at_plate - centre, axis=1) > R + 0.005) if len(tgt_at_plate) else 1.0
+        if hidden >= 0.85 and seen >= 0.15 and placer.free(centre, rb, margin=0.012):
+            placer.add(centre, rb)
+            return world.add_object(model, make_T(t=np.r_[centre, 0.001]))
+    raise SceneRejected("stand_unplaceable")
+
+
+def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator, placer: _Placer) -> list[int]:
+    """Tall boxes / bottles right next to the target on the camera side of the affordance."""
+    eye = _camera_eye()
+    aff = world.affordance_points_world(target_id)
+    c = aff.mean(axis=0)[:2]
+    toward = eye[:2] - c
+    if np.linalg.norm(toward) < 0.03:
+        toward = rng.normal(size=2)
+    toward = toward / np.linalg.norm(toward)
     ids = []
-    cam_xy = layout.INITIAL_CAMERA_EYE[:2]
-    toward = cam_xy - aff_xy
-    toward = toward / max(np.linalg.norm(toward), 1e-6)
-    for m in occluders:
+    for _ in range(n):
+        m = _occluder(rng)
         R = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
         r = _footprint_radius(m, R)
-        for k in range(40):
-            lateral = np.array([-toward[1], toward[0]]) * rng.uniform(-0.04, 0.04)
-            xy = aff_xy + toward * (r + 0.005 + 0.002 * k + rng.uniform(0.0, 0.02)) + lateral
-            if placer.free(xy, r, margin=0.004):
-                placer.add(xy, r)
-                ids.append(world.add_object(m, _rest_on(m, R, xy, 0.0)))
-                break
-    for m in models:
-        R = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
-        r = _footprint_radius(m, R)
-        for _ in range(60):
-            xy = rng.uniform(layout.WORKSPACE_MIN[:2] - 0.08, layout.WORKSPACE_MAX[:2] + 0.08)
-            if placer.free(xy, r):
-                placer.add(xy, r)
-                ids.append(world.add_object(m, _rest_on(m, R, xy, 0.0)))
+        for _ in range(20):
+            ang = rng.uniform(-0.8, 0.8)
+            d = np.array([np.cos(ang) * toward[0] - np.sin(ang) * toward[1],
+                          np.sin(ang) * toward[0] + np.cos(ang) * toward[1]])
+            placed = False
+            for step in np.arange(0.0, 0.12, 0.004):         # slide out from the affordance until free
+                xy = c + d * (r + step)
+                if placer.free(xy, r, margin=0.006):
+                    placer.add(xy, r)
+                    ids.append(world.add_object(m, _rest_on(m, R, xy, 0.0)))
+                    placed = True
+                    break
+            if placed:
                 break
     return ids
 
 
+def _place_clutter(world: World, models: list[ObjectModel], n_wanted: int, target_id: int,
+                   rng: np.random.Generator, placer: _Placer, keep_out: float) -> list[int]:
+    """The non-occluding clutter: anywhere free on the table around the workspace, ``keep_out`` from
+    the affordance and off its sight lines to the initial camera (so only the designated occluders
+    occlude). Objects that find no place are skipped; stops once ``n_wanted`` are placed."""
+    eye = _camera_eye()
+    aff = world.affordance_points_world(target_id)
+    tree = cKDTree(aff[:, :2])
+    ids = []
+    lo, hi = layout.WORKSPACE_MIN[:2] - 0.10, layout.WORKSPACE_MAX[:2] + 0.10
+    for m in models:
+        if len(ids) >= n_wanted:
+            break
+        R = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
+        r = _footprint_radius(m, R)
+        height = float(np.ptp(m.mesh.vertices[:, 2]))
+        for _ in range(80):
+            xy = rng.uniform(lo, hi)
+            if tree.query(xy)[0] < r + keep_out or not placer.free(xy, r):
+                continue
+            if _shadows(xy, r, height, aff, eye):
+                continue
+            placer.add(xy, r)
+            ids.append(world.add_object(m, _rest_on(m, R, xy, 0.0)))
+            break
+    return ids
+
+
+# ============================================================================ GT grasps
 def _surface_points(world: World, body: int, n: int, seed: int) -> np.ndarray:
     mesh = world.model(body).mesh
     pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
     return apply(world.object_pose(body), np.asarray(pts))
 
 
-def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25) -> list:
-    """Collision-free, reachable grasps on the GT affordance (GT meshes; evaluation/oracle only).
+def _diverse(grasps: list, min_dist: float = 0.008, min_angle_deg: float = 25.0) -> list:
+    """Grasps in the given (quality) order, skipping near-duplicates of an earlier one (centre closer
+    than min_dist and approach within min_angle_deg)."""
+    out, cos_lim = [], np.cos(np.deg2rad(min_angle_deg))
+    for g in grasps:
+        if all(np.linalg.norm(g.center - h.center) >= min_dist or float(g.approach @ h.approach) < cos_lim
+               for h in out):
+            out.append(g)
+    return out
 
-    Antipodal grasps on the GT target surface whose centre and both contacts lie within 1.5 cm of
-    the GT affordance, with the hand's IK pose (and a 10 cm pre-grasp) reachable and collision-free.
-    Returns the feasible GraspCandidates (at most ``max_checked`` are IK-checked).
+
+def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25,
+                         max_feasible: int | None = None, open_margin: float | None = None) -> list:
+    """Collision-free, reachable grasps on the GT affordance (GT meshes; evaluation / oracle only).
+
+    Antipodal grasps (:class:`~atap.grasping.antipodal.AntipodalGraspGenerator`, default config) on
+    GT surface samples of the target, whose centre and both contacts lie within 1.5 cm of the GT
+    affordance. The candidates near the affordance (4 cm) are the generator's target cloud, the rest
+    of the target, the other objects and the table its collision cloud. A grasp is feasible when the
+    hand has an IK solution at the grasp pose with the fingers opened as the executor opens them
+    (planned width + ``open_margin``, default GraspExecConfig's) touching nothing — target included —
+    and at the 10 cm pre-grasp. Up to ``max_checked`` candidates (near-duplicates skipped, best
+    quality first) are IK-checked; stops after ``max_feasible`` feasible ones (None: all checked).
+    Returns the feasible GraspCandidates.
     """
     from atap.grasping.antipodal import AntipodalGraspGenerator
+    from atap.sim.grasp_exec import GraspExecConfig
 
+    exec_cfg = GraspExecConfig()
+    margin = exec_cfg.open_margin if open_margin is None else open_margin
     target = _surface_points(world, target_id, 4000, seed)
+    aff_pts = world.affordance_points_world(target_id)
+    aff = cKDTree(aff_pts)
+    near = aff.query(target)[0] <= 0.04
     others = [b for b in world.object_ids if b != target_id]
-    scene = [_surface_points(world, b, 1500, seed) for b in others]
-    c = target.mean(axis=0)
+    scene = [target[~near]] + [_surface_points(world, b, 1500, seed) for b in others]
+    c = aff_pts.mean(axis=0)
     gx, gy = np.meshgrid(np.linspace(-0.2, 0.2, 41), np.linspace(-0.2, 0.2, 41))
     scene.append(np.stack([gx.ravel() + c[0], gy.ravel() + c[1], np.zeros(gx.size)], axis=1))
-    grasps = AntipodalGraspGenerator().generate(target, np.concatenate(scene), np.random.default_rng(seed))
-    aff = cKDTree(world.affordance_points_world(target_id))
+    if near.sum() < 30:
+        return []
+    grasps = AntipodalGraspGenerator().generate(target[near], np.concatenate(scene), np.random.default_rng(seed))
     on_aff = []
     for g in grasps:
         pts = np.vstack([g.center[None], g.contacts]) if g.contacts is not None else g.center[None]
         if np.all(aff.query(pts)[0] <= 0.015):
             on_aff.append(g)
     feasible = []
-    for g in on_aff[:max_checked]:
+    for g in _diverse(on_aff)[:max_checked]:
         T_hand = g.T_base_grasp @ invert(T_HAND_GRASP)
-        width = min(g.width + 0.01, PANDA_MAX_OPENING)
+        width = min(g.width + margin, PANDA_MAX_OPENING)
         pre = T_hand.copy()
-        pre[:3, 3] -= 0.10 * g.approach
-        ok = world.solve_hand_pose(T_hand, finger_width=width, exclude=(target_id,), pos_tol=0.005, ang_tol_deg=3.0).ok
-        if ok and world.solve_hand_pose(pre, finger_width=width, pos_tol=0.005, ang_tol_deg=3.0).ok:
+        pre[:3, 3] -= exec_cfg.pregrasp_offset * g.approach
+        ok = world.solve_hand_pose(T_hand, finger_width=width, pos_tol=0.004, ang_tol_deg=2.0).ok
+        if ok and world.solve_hand_pose(pre, finger_width=width, pos_tol=0.004, ang_tol_deg=2.0).ok:
             feasible.append(g)
+            if max_feasible is not None and len(feasible) >= max_feasible:
+                break
     return feasible
 
 
-def _try_scene(task: TaskDef, seed: int, attempt: int, world_cfg: WorldConfig, cfg: SceneConfig,
+# ============================================================================ sampling
+def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: WorldConfig, cfg: SceneConfig,
                user_objects: list[ObjectModel]) -> tuple[World, Scene]:
     rng = np.random.default_rng([seed, attempt])
     world = World(world_cfg)
@@ -274,38 +486,70 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, world_cfg: WorldConfig, c
         world.move_to_initial_view()
         pool = [m for m in user_objects if m.category == task.category]
         model = pool[int(rng.integers(len(pool)))] if pool else make_target(task.category, rng)
-        placer = _Placer(layout.WORKSPACE_MIN, layout.WORKSPACE_MAX)
-        target_id, support_id, _ = _place_target(world, task, model, rng, placer, cfg)
+        placer = _Placer()
+        target_id, support_id = _place_target(world, task, model, mode, rng, placer, cfg)
+        if mode == "pose":                      # let the mug roll onto its rest pose before occluders go in
+            world.settle(cfg.settle_steps)
+            _check_target_placed(world, target_id)
         n = int(rng.integers(cfg.n_clutter[0], cfg.n_clutter[1] + 1))
-        occluded = bool(rng.random() < cfg.p_occlude)
-        n_occ = min(n, int(rng.integers(cfg.n_occluders[0], cfg.n_occluders[1] + 1))) if occluded else 0
+        occluder_ids: list[int] = []
+        if mode == "stand":
+            occluder_ids = [_place_stand(world, target_id, rng, placer, cfg)]
+        elif mode == "boxes":
+            k = min(n, int(rng.integers(cfg.n_box_occluders[0], cfg.n_box_occluders[1] + 1)))
+            occluder_ids = _place_boxes(world, target_id, k, rng, placer)
+            if not occluder_ids:
+                raise SceneRejected("boxes_unplaceable")
         clutter_pool = [m for m in user_objects if m.category != task.category]
         rest = []
-        for _ in range(n - n_occ):
+        for _ in range(n - len(occluder_ids) + 2):    # two spares for objects that find no place
             if clutter_pool and rng.random() < 0.5:
                 rest.append(clutter_pool[int(rng.integers(len(clutter_pool)))])
             else:
                 rest.append(make_clutter(rng))
-        aff_xy = world.affordance_points_world(target_id).mean(axis=0)[:2]
-        clutter_ids = _place_clutter(world, rest, [_occluder(rng) for _ in range(n_occ)], aff_xy, rng, placer)
+        clutter_ids = occluder_ids + _place_clutter(world, rest, n - len(occluder_ids), target_id, rng, placer,
+                                                    cfg.keep_out)
+        if len(clutter_ids) < cfg.n_clutter[0]:
+            raise SceneRejected("clutter_unplaceable")
         world.settle(cfg.settle_steps)
         _check_scene(world, target_id, cfg)
         o_aff, _, _ = occlusion_o_aff(world, target_id, world.camera_pose())
-        return world, Scene(task, seed, attempt, target_id, clutter_ids, support_id, o_aff, occluded)
+        scene = Scene(task, seed, attempt, target_id, clutter_ids, support_id, o_aff, mode != "none",
+                      mode=mode, occluder_ids=occluder_ids)
+        return world, scene
     except BaseException:
         world.close()
         raise
 
 
-def _check_scene(world: World, target_id: int, cfg: SceneConfig) -> None:
+def _check_target_placed(world: World, target_id: int) -> None:
     T = world.object_pose(target_id)
     if not (layout.WORKSPACE_MIN[0] - 0.08 <= T[0, 3] <= layout.WORKSPACE_MAX[0] + 0.08
             and abs(T[1, 3]) <= layout.WORKSPACE_MAX[1] + 0.08 and T[2, 3] > -0.02):
         raise SceneRejected("target_left_workspace")
+
+
+def _check_at_rest(world: World, lin_tol: float = 0.01, ang_tol: float = 0.1) -> None:
+    """Everything free is still and on the table top (nothing flying, falling or off the edge)."""
+    cx, cy = layout.TABLE_CENTER_XY
+    sx, sy = layout.TABLE_SIZE
+    for b in world.object_ids:
+        lin, ang = world.client.getBaseVelocity(b)
+        if np.linalg.norm(lin) > lin_tol or np.linalg.norm(ang) > ang_tol:
+            raise SceneRejected("not_at_rest")
+        v = apply(world.object_pose(b), world.model(b).mesh.vertices)
+        if (v[:, 2].min() < -0.005 or v[:, 0].mean() < cx - sx / 2 or v[:, 0].mean() > cx + sx / 2
+                or abs(v[:, 1].mean() - cy) > sy / 2):
+            raise SceneRejected("off_table")
+
+
+def _check_scene(world: World, target_id: int, cfg: SceneConfig) -> None:
+    _check_target_placed(world, target_id)
+    _check_at_rest(world)
     seg = world.observe().sim.segmentation
     if int(np.sum(seg == target_id)) < cfg.min_target_pixels:
         raise SceneRejected("target_not_visible")
-    if cfg.check_solvable and not gt_affordance_grasps(world, target_id, max_checked=10):
+    if cfg.check_solvable and not gt_affordance_grasps(world, target_id, max_checked=12, max_feasible=1):
         raise SceneRejected("no_affordance_grasp")
 
 
@@ -327,13 +571,15 @@ def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, sce
         from atap.sim.user_objects import load_user_objects
 
         user_objects = load_user_objects(objects_file)
+    mode = _draw_mode(TASKS[task], seed, cfg)
     rejected: dict[str, int] = {}
     for attempt in range(cfg.max_attempts):
         try:
-            world, scene = _try_scene(TASKS[task], seed, attempt, world_cfg, cfg, user_objects)
+            world, scene = _try_scene(TASKS[task], seed, attempt, mode, world_cfg, cfg, user_objects)
         except SceneRejected as e:
             rejected[str(e)] = rejected.get(str(e), 0) + 1
             continue
         scene.rejected = rejected
         return world, scene
-    raise RuntimeError(f"no valid {task} scene for seed {seed} in {cfg.max_attempts} attempts; rejections: {rejected}")
+    raise RuntimeError(f"no valid {task} scene for seed {seed} ({mode} mode) in {cfg.max_attempts} attempts; "
+                       f"rejections: {rejected}")
