@@ -266,11 +266,16 @@ def test_pipeline_all_nan_depth_and_bad_masks(trial_frames):
     nan = Observation(top.obs.rgb, np.full_like(top.obs.depth, np.nan), top.obs.K, top.obs.T_base_cam)
     with pytest.raises(InvalidObservationError, match="no valid pixel"):
         pp.step(nan, top.target, [], TASK)
-    assert pp.n_frames == 0
+    assert pp.n_frames == 1 and not pp.frames and "rejected" in pp.notes[0]
     with pytest.raises(InvalidObservationError, match="shape"):
         pp.step(top.obs, top.target[:, :-1], [], TASK)
     with pytest.raises(InvalidObservationError, match="one entry per frame"):
         pp.update([top.obs], [], [], TASK)
+    # batch form: the bad frame is skipped with a note, view ids stay the caller's frame indices
+    st = PerceptionPipeline().update([nan, top.obs], [top.target, top.target], [[], []], TASK)
+    assert set(np.unique(st.view_ids)) == {1} and any("rejected" in n for n in st.notes)
+    with pytest.raises(InvalidObservationError):
+        PerceptionPipeline().update([nan], [top.target], [[]], TASK)
     three = np.zeros_like(top.target)
     v, u = np.nonzero(top.target)
     three[v[:3], u[:3]] = True

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 
 from atap.errors import ConfigError, PerceptionError
-from atap.geometry.transforms import apply, make_T
-from atap.perception.cloud import TargetCloud
-from atap.perception.config import ShapePriorConfig
-from atap.perception.shape_prior import (SHAPE_PRIORS, ParametricShapePrior, ShapePrior, estimate_support_height,
-                                         make_shape_prior, ransac_circle)
+from scipy.spatial import cKDTree
 
-from synthetic import mug_trial, render, rot_z, top_view_pose
+from atap.perception.cloud import FreeSpace, TargetCloud
+from atap.perception.config import ShapePriorConfig
+from atap.perception.shape_prior import (SHAPE_PRIORS, MugModel, ParametricShapePrior, ShapePrior,
+                                         estimate_support_height, make_shape_prior, ransac_circle)
+
+from synthetic import flat_tool_trial, mug_trial, render, top_view_pose
 
 
 def _cloud(frames):
@@ -82,9 +83,6 @@ def test_free_space_shrinks_an_oversized_radius():
     top = tr.top()
     P = _cloud([top])
     prior_fs = ParametricShapePrior(ShapePriorConfig(free_space_check=True))
-    from atap.perception.shape_prior import MugModel
-    from atap.perception.cloud import FreeSpace
-    from scipy.spatial import cKDTree
     cen = tr.T_base_obj[:2, 3]
     r_big = tr.params["outer_radius"] + 0.012
     r = MugModel._shrink_to_free_space(cen, r_big, 0.0, tr.params["height"], FreeSpace([top.obs]), cKDTree(P))
@@ -105,21 +103,12 @@ def test_ransac_circle_robust_to_outliers():
     assert inl[:200].mean() > 0.95
 
 
-def _flat(make, seed, support=0.0):
-    rng = np.random.default_rng(seed)
-    m = make(rng, n_points=300)
-    yaw = rng.uniform(-np.pi, np.pi)
-    T = make_T(rot_z(yaw), [0.45, 0.02, support])
-    f = render((apply(T, np.asarray(m.mesh.vertices)), np.asarray(m.mesh.faces)), top_view_pose())
-    return m, T, f
-
-
 @pytest.mark.parametrize("category", ["knife", "scissors"])
 def test_flat_tools_fit_length_and_support(category):
     from atap.sim.objects import make_knife, make_scissors
 
     make = {"knife": make_knife, "scissors": make_scissors}[category]
-    m, T, f = _flat(make, 0)
+    f, _, m = flat_tool_trial(make, np.random.default_rng(0))
     (c,) = ParametricShapePrior().complete(_cloud([f]), [f.obs], category)
     assert abs(c.params["length"] - m.params["extents"][0]) < 0.025
     assert abs(c.params["width"] - m.params["extents"][1]) < 0.008
@@ -128,8 +117,8 @@ def test_flat_tools_fit_length_and_support(category):
 
 
 def test_support_height_from_frames():
-    rng = np.random.default_rng(0)
     from atap.geometry.raycast import box_mesh
+
     # an object resting on a 5 cm block: the block top around it is the support
     obj = box_mesh([0.45, 0.0, 0.06], [0.1, 0.03, 0.02])
     block = box_mesh([0.45, 0.0, 0.025], [0.3, 0.2, 0.05])
@@ -138,7 +127,6 @@ def test_support_height_from_frames():
     assert how == "frames" and z == pytest.approx(0.05, abs=1e-3)
     z2, how2 = estimate_support_height(_cloud([f]), None)
     assert how2 == "lowest target point" and z2 == pytest.approx(0.07, abs=1e-3)
-    del rng
 
 
 def test_unknown_category_and_method_errors():

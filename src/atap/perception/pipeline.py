@@ -7,7 +7,9 @@ boxes B_t, the completion(s), affordance scores, the hypotheses h_k with A_t^(k)
 weights w (Eq. 4), the entropy H_t (Eq. 5), stage timings and degraded-result notes.
 
 Failure policy: malformed frames (all-invalid depth, bad shapes/poses, mask size mismatch) raise
-InvalidObservationError in :meth:`add_frame` and are not kept. A frame whose target mask gives
+InvalidObservationError in :meth:`add_frame` / :meth:`step` and are not kept (but consumed: view ids
+stay the caller's frame indices); :meth:`update` notes them and goes on with the other frames,
+raising only when no frame at all is usable. A frame whose target mask gives
 too few valid points (empty, 3 pixels, all-NaN under the mask) is kept for free space and
 occluders and noted; :meth:`run` raises EmptyMaskError while no frame has given target points.
 A target mask touching the image border is a degraded result (noted: the view is truncated).
@@ -109,10 +111,12 @@ class PerceptionPipeline:
         self.frames: list[Observation] = []
         self.notes: list[str] = []
         self._cloud_time = 0.0
+        self._n_consumed = 0
 
     @property
     def n_frames(self) -> int:
-        return len(self.frames)
+        """Frames handed in so far (accepted + rejected); the next frame's view id."""
+        return self._n_consumed
 
     def add_frame(self, obs: Observation, target_mask: np.ndarray, other_masks: Sequence[np.ndarray] = (),
                   other_labels: Sequence[str] | None = None) -> int:
@@ -121,12 +125,17 @@ class PerceptionPipeline:
         Raises InvalidObservationError for a malformed frame (it is not kept).
         """
         t0 = time.perf_counter()
-        if not isinstance(obs, Observation):
-            raise InvalidObservationError(f"expected an Observation, got {type(obs).__name__}")
-        obs.validate()
-        tm = _check_mask(obs, target_mask, "target mask")
-        others = [_check_mask(obs, m, f"non-target mask {i}") for i, m in enumerate(other_masks)]
-        vid = len(self.frames)
+        vid = self._n_consumed
+        self._n_consumed += 1
+        try:
+            if not isinstance(obs, Observation):
+                raise InvalidObservationError(f"expected an Observation, got {type(obs).__name__}")
+            obs.validate()
+            tm = _check_mask(obs, target_mask, "target mask")
+            others = [_check_mask(obs, m, f"non-target mask {i}") for i, m in enumerate(other_masks)]
+        except InvalidObservationError as e:
+            self.notes.append(f"view {vid}: frame rejected ({e})")
+            raise
         self.frames.append(obs)
         try:
             self.cloud.add(obs, tm, view_id=vid)  # view ids = frame indices
@@ -188,19 +197,27 @@ class PerceptionPipeline:
 
     def update(self, frames: Sequence[Observation], target_masks: Sequence[np.ndarray],
                other_masks: Sequence[Sequence[np.ndarray]], task: TaskSpec) -> PerceptionState:
-        """Batch form: integrate the frames not integrated yet (``frames[n_frames:]``), then :meth:`run`.
+        """Batch form: integrate the frames not handed in yet (``frames[n_frames:]``), then :meth:`run`.
 
         frames / target_masks / other_masks are the episode's full lists (one entry per frame).
+        A malformed frame is skipped with a note; InvalidObservationError only if no frame is usable.
         """
         if not (len(frames) == len(target_masks) == len(other_masks)):
             raise InvalidObservationError(
                 f"frames ({len(frames)}), target_masks ({len(target_masks)}) and other_masks "
                 f"({len(other_masks)}) must have one entry per frame")
-        if len(frames) < len(self.frames):
+        n = self.n_frames
+        if len(frames) < n:
             raise InvalidObservationError(
-                f"got {len(frames)} frames but {len(self.frames)} are integrated already; call reset() for a new episode")
-        for obs, tm, om in zip(frames[len(self.frames):], target_masks[len(self.frames):], other_masks[len(self.frames):]):
-            self.add_frame(obs, tm, om)
+                f"got {len(frames)} frames but {n} were handed in already; call reset() for a new episode")
+        last_error: InvalidObservationError | None = None
+        for obs, tm, om in zip(frames[n:], target_masks[n:], other_masks[n:]):
+            try:
+                self.add_frame(obs, tm, om)
+            except InvalidObservationError as e:  # noted by add_frame; the other frames still count
+                last_error = e
+        if not self.frames and last_error is not None:
+            raise last_error
         return self.run(task)
 
     @staticmethod

@@ -8,10 +8,12 @@ Pipeline of :meth:`MultiHypothesisRegistration.register` for each completion:
    about the canonical x axis (upside down / open end reversed / tool flipped about its long axis).
 2. **Coarse score with ghost penalty.** ρ (Eq. 3) of every coarse pose on fixed subsamples.
 3. **Fine ICP with scale** from the ``n_fine`` best coarse poses with distinct affordance
-   placements, after EXCLUDING the pose's ghost points: point-to-point ICP whose correspondences
-   go from each OBSERVED point to its nearest completion point (the right direction for a
-   partial view: every observed point should lie on the completion, not vice versa), with the
-   closed-form similarity (Umeyama) step and α clamped to [scale_min, scale_max].
+   placements, after EXCLUDING the start pose's ghost points (a correspondence whose nearest
+   completion point is a ghost is discarded): point-to-point ICP whose correspondences go from
+   each OBSERVED point to its nearest completion point (the right direction for a partial view:
+   every observed point should lie on the completion, not vice versa), with the closed-form
+   similarity (Umeyama) step and α clamped to [scale_min, scale_max]. All starts are refined
+   together (one batched KD-tree query per iteration; scipy cKDTree, deterministic).
 4. **Scores** at the refined pose: F_k, G_k, R_k → ρ_k (Eq. 3).
 5. **Refute, merge, keep top-K** (see below) → weights w (Eq. 4) and entropy H_t (Eq. 5).
 
@@ -41,8 +43,8 @@ the hypothesis set itself shrinks when the observation settles the affordance lo
   are never pruned against each other.
 * **Merge** – hypotheses whose affordance sets coincide (A^(k) centroids within ``merge_tol``
   AND mean symmetric nearest-neighbour distance within ``merge_tol``) are one placement: greedy
-  in ρ order, the best of a cluster is kept and ``merged`` counts its members. Placements that
-  differ (e.g. handle on opposite sides) never merge.
+  (order below), the first member of a cluster represents it and ``merged`` counts its members.
+  Placements that differ (e.g. handle on opposite sides) never merge.
 * **Top-K** – the first K distinct representatives are kept. Merging runs over the hypotheses
   tied with the best (ρ within ``tie_rho``: the data cannot tell them apart, e.g. a handle
   anywhere in an occluder's shadow) first, most central placement first (smallest summed distance

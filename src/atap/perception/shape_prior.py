@@ -270,7 +270,6 @@ class MugModel:
         rt = rb * q["taper"]
         t, tb = q["wall"], q["bottom"]
         prof = np.array([[0.0, 0.0], [rb, 0.0], [rt, h], [rt - t, h], [rb - t, tb], [0.0, tb]])
-        # densify walls so the tessellation is even (sampling is by area; this only helps rays)
         Vb, Fb = revolve(prof, n_seg=48)
         zt, zb = q["handle_top"] * h, q["handle_bottom"] * h
         def r_at(z: float) -> float:
