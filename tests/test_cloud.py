@@ -82,7 +82,7 @@ def test_target_cloud_accumulates_views_with_ids():
 def test_boxes_from_masks_oriented_and_extended_to_table():
     occ = box_mesh([0.5, 0.1, 0.05], [0.12, 0.05, 0.1], rot_z(0.5))
     f = render(box_mesh([0.35, -0.1, 0.02], [0.04, 0.04, 0.04]), top_view_pose(), [occ])
-    (b,) = boxes_from_masks(f.obs, f.others)
+    (b,) = boxes_from_masks(f.obs, f.others, CloudConfig(occluder_extend_to_table=True))
     yaw = np.arctan2(b.R[1, 0], b.R[0, 0])
     assert abs(yaw - 0.5) < 0.05
     # seen from above only the top is visible; the box still reaches down to the table
@@ -90,7 +90,7 @@ def test_boxes_from_masks_oriented_and_extended_to_table():
     assert abs((b.center[2] + b.extent[2] / 2) - 0.1) < 2e-3
     assert np.allclose(b.extent[:2], [0.12, 0.05], atol=0.01)
     assert np.allclose(b.center[:2], [0.5, 0.1], atol=0.006)
-    (aa,) = boxes_from_masks(f.obs, f.others, CloudConfig(occluder_oriented=False))
+    (aa,) = boxes_from_masks(f.obs, f.others, CloudConfig(occluder_oriented=False, occluder_extend_to_table=True))
     assert np.allclose(aa.R, np.eye(3))
     assert aa.extent[0] * aa.extent[1] > 1.3 * 0.12 * 0.05  # the axis-aligned box of a rotated box is larger
 
@@ -177,3 +177,10 @@ def test_config_from_dict_rejects_unknown_keys():
         RegistrationConfig.from_dict({"KK": 3})
     with pytest.raises(ConfigError, match="valid keys"):
         PerceptionConfig.from_dict({"registrations": {}})
+
+
+def test_boxes_not_extended_by_default_leave_space_under_a_seen_top():
+    occ = box_mesh([0.5, 0.1, 0.05], [0.12, 0.05, 0.1], rot_z(0.5))
+    f = render(box_mesh([0.35, -0.1, 0.02], [0.04, 0.04, 0.04]), top_view_pose(), [occ])
+    (b,) = boxes_from_masks(f.obs, f.others)
+    assert b.center[2] - b.extent[2] / 2 > 0.01  # only seen surfaces: no fill down to the table (z = 0)

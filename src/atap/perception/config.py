@@ -92,8 +92,11 @@ class CloudConfig(_Stage):
     """True: boxes are yaw-oriented by a PCA of the points' xy (z stays up); False: axis-aligned
     in the base frame."""
 
-    occluder_extend_to_table: bool = True
-    """Extend each box down to the support plane: what hides below a seen top is occupied."""
+    occluder_extend_to_table: bool = False
+    """Extend each box down to the support plane (what hides below a seen top is occupied). Off by
+    default: for overhanging clutter (a plate on a stand, a shelf) the extended box fills the free
+    space under the overhang and hides every view of an affordance beneath it (measured: ATAP's
+    affordance visibility on fully occluded mug scenes fell far below random views with it on)."""
 
     occluder_percentile: float = 1.0
     """Robust extent: box faces at the p / 100 − p percentiles of the points (mask-edge outliers)."""

@@ -67,7 +67,7 @@ OCCLUSION_MODES = ("none", "stand", "pose", "boxes")   #: see the module docstri
 
 def _default_mode_weights() -> dict[str, dict[str, float]]:
     return {
-        "mug": {"none": 0.30, "stand": 0.30, "pose": 0.20, "boxes": 0.20},
+        "mug": {"none": 0.30, "stand": 0.30, "pose": 0.15, "boxes": 0.25},
         "knife": {"none": 0.32, "stand": 0.40, "boxes": 0.28},
         "scissors": {"none": 0.32, "stand": 0.40, "boxes": 0.28},
     }
@@ -84,9 +84,8 @@ class SceneConfig:
     only for mugs). A category not listed uses {"none": 0.5, "boxes": 0.5}."""
     n_box_occluders: tuple[int, int] = (1, 3)
     """Inclusive range of tall boxes / bottles placed next to the affordance in the "boxes" mode."""
-    p_mug_on_side: float = 0.25
-    """Probability that a mug lies on its side in the modes other than "pose" (handle then not toward
-    the table: sideways or up)."""
+    p_mug_on_side: float = 0.2
+    """Probability that a mug lies on its side (0.5 in the "pose" mode)."""
     stand_height: tuple[float, float] = (0.12, 0.18)
     """Range of the cake stand's plate height (m); raised to clear the target's top by >= 3 cm."""
     stand_radius: tuple[float, float] = (0.08, 0.11)
@@ -257,19 +256,37 @@ def _draw_mode(task: TaskDef, seed: int, cfg: SceneConfig) -> str:
     return modes[int(np.random.default_rng([seed]).choice(len(modes), p=[w[m] for m in modes]))]
 
 
-def _target_rotation(task: TaskDef, mode: str, rng: np.random.Generator, cfg: SceneConfig) -> np.ndarray:
-    """Target orientation. Mugs on their side: the handle (object +x) ends up pointing along
-    (cos ρ, 0, sin ρ) before the yaw; ρ near -90° = handle toward the table."""
-    yaw = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi))
-    if task.category != "mug":
-        return yaw.as_matrix()
+def _affordance_heading(model: ObjectModel) -> float:
+    """Direction (rad, object frame xy) from the object's centre to its affordance's centre."""
+    d = model.affordance_points[:, :2].mean(axis=0) - model.mesh.vertices[:, :2].mean(axis=0)
+    return float(np.arctan2(d[1], d[0])) if np.linalg.norm(d) > 1e-4 else 0.0
+
+
+def _target_rotation(task: TaskDef, model: ObjectModel, mode: str, rng: np.random.Generator, cfg: SceneConfig,
+                     xy: np.ndarray) -> np.ndarray:
+    """Target orientation: a random yaw, except that the affordance is turned
+
+    * in the "pose" mode away (±30°) from the initial camera's ground point, so the body hides it;
+    * in the "stand" mode toward the robot's side (±100°), where the hand can come in under the plate
+      (a hand reaching back toward the robot is out of the Panda's reach).
+
+    Mugs lie on their side with probability p_mug_on_side (0.5 in the "pose" mode): the handle then
+    points along (cos ρ, 0, sin ρ) before the yaw, ρ = -(30–40)°: close to the rest pose of a lying
+    mug, which rolls until its handle's end touches the table (a lying mug never keeps its handle up)."""
+    eye = _camera_eye()
+    heading = _affordance_heading(model) if len(model.affordance_points) else 0.0
     if mode == "pose":
-        roll = -np.pi / 2 + rng.choice([-1.0, 1.0]) * rng.uniform(np.deg2rad(25), np.deg2rad(55))
-    elif rng.random() < cfg.p_mug_on_side:
-        roll = np.pi / 2 + rng.uniform(-np.deg2rad(80), np.deg2rad(80))   # handle sideways .. up
+        yaw = np.arctan2(xy[1] - eye[1], xy[0] - eye[0]) + rng.uniform(-np.pi / 6, np.pi / 6) - heading
+    elif mode == "stand":
+        yaw = np.arctan2(-xy[1], -xy[0]) + rng.uniform(-np.deg2rad(100), np.deg2rad(100)) - heading
     else:
-        return yaw.as_matrix()
-    return (yaw * Rotation.from_euler("x", np.pi / 2) * Rotation.from_euler("z", roll)).as_matrix()
+        yaw = rng.uniform(-np.pi, np.pi)
+    R_yaw = Rotation.from_euler("z", yaw)
+    p_side = 0.5 if mode == "pose" else cfg.p_mug_on_side
+    if task.category != "mug" or rng.random() >= p_side:
+        return R_yaw.as_matrix()
+    roll = -rng.uniform(np.deg2rad(30), np.deg2rad(40))
+    return (R_yaw * Rotation.from_euler("x", np.pi / 2) * Rotation.from_euler("z", roll)).as_matrix()
 
 
 def _support_for(model: ObjectModel) -> ObjectModel:
@@ -281,10 +298,17 @@ def _support_for(model: ObjectModel) -> ObjectModel:
 
 def _place_target(world: World, task: TaskDef, model: ObjectModel, mode: str, rng: np.random.Generator,
                   placer: _Placer, cfg: SceneConfig) -> tuple[int, int | None]:
-    R = _target_rotation(task, mode, rng, cfg)
-    r = _footprint_radius(model, R)
-    lo, hi = layout.WORKSPACE_MIN[:2] + r, layout.WORKSPACE_MAX[:2] - r
-    xy = rng.uniform(lo, np.maximum(hi, lo + 1e-3))
+    """Target at a random xy with its whole footprint inside the workspace box (5 cm slack)."""
+    eye = _camera_eye()
+    lo_ws, hi_ws = layout.WORKSPACE_MIN[:2] - 0.05, layout.WORKSPACE_MAX[:2] + 0.05
+    for _ in range(100):
+        xy = rng.uniform(layout.WORKSPACE_MIN[:2], layout.WORKSPACE_MAX[:2])
+        if mode != "pose" or np.linalg.norm(xy - eye[:2]) >= 0.15:   # own-pose occlusion needs an oblique view
+            break
+    R = _target_rotation(task, model, mode, rng, cfg, xy)
+    v = (model.mesh.vertices @ R.T)[:, :2]
+    lo, hi = lo_ws - v.min(axis=0), hi_ws - v.max(axis=0)
+    xy = np.where(lo <= hi, np.clip(xy, lo, hi), (lo + hi) / 2)
     placer.add_footprint((model.mesh.vertices @ R.T)[:, :2] + xy)
     support_id = None
     z = 0.0
@@ -333,14 +357,15 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
     model = make_cake_stand(rng, h, R)
     rb = model.params["base_radius"]
     c_aff = aff.mean(axis=0)
-    out = c_aff[:2] - tgt[:, :2].mean(axis=0)          # from the target's centre toward its affordance
-    out = out / max(np.linalg.norm(out), 1e-6)
     aff_at_plate = _ray_xy_at(aff, h, eye)             # sight lines of the affordance at the plate's height
     sample = tgt[np.linspace(0, len(tgt) - 1, min(len(tgt), 400)).astype(int)]
     tgt_at_plate = _ray_xy_at(sample[sample[:, 2] < h], h, eye)
+    away = c_aff[:2] / max(np.linalg.norm(c_aff[:2]), 1e-6)    # from the robot's base to the affordance
     for _ in range(60):
-        ang = rng.uniform(-0.9, 0.9)
-        d = np.array([np.cos(ang) * out[0] - np.sin(ang) * out[1], np.sin(ang) * out[0] + np.cos(ang) * out[1]])
+        # the plate's centre off the affordance away from the robot (±75°): the robot side stays open
+        # for a hand coming in under the plate
+        ang = rng.uniform(-np.deg2rad(75), np.deg2rad(75))
+        d = np.array([np.cos(ang) * away[0] - np.sin(ang) * away[1], np.sin(ang) * away[0] + np.cos(ang) * away[1]])
         centre = aff_at_plate.mean(axis=0) + d * rng.uniform(0.3, 0.8) * R
         hidden = np.mean(np.linalg.norm(aff_at_plate - centre, axis=1) < R - 0.005)
         seen = np.mean(np.linalg.norm(tgt_at_plate - centre, axis=1) > R + 0.005) if len(tgt_at_plate) else 1.0
@@ -350,34 +375,47 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
     raise SceneRejected("stand_unplaceable")
 
 
+def _hidden(points: np.ndarray, model: ObjectModel, T: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """(N,) bool: the sight line eye → point is blocked by ``model`` at pose T (GT mesh ray cast)."""
+    from atap.geometry.raycast import RayScene
+
+    scene = RayScene()
+    scene.add_mesh(apply(T, model.mesh.vertices), model.mesh.faces)
+    return ~scene.unoccluded(points, eye, tol=0.003)
+
+
 def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator, placer: _Placer) -> list[int]:
-    """Tall boxes / bottles right next to the target on the camera side of the affordance."""
+    """Up to ``n`` tall boxes / bottles right next to the target, each where it hides the most of the
+    affordance (not yet hidden) from the initial camera among 16 random free spots around it."""
     eye = _camera_eye()
     aff = world.affordance_points_world(target_id)
     c = aff.mean(axis=0)[:2]
     toward = eye[:2] - c
-    if np.linalg.norm(toward) < 0.03:
-        toward = rng.normal(size=2)
-    toward = toward / np.linalg.norm(toward)
+    base = np.arctan2(toward[1], toward[0]) if np.linalg.norm(toward) > 0.02 else rng.uniform(-np.pi, np.pi)
+    hidden = np.zeros(len(aff), bool)
     ids = []
     for _ in range(n):
         m = _occluder(rng)
-        R = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
-        r = _footprint_radius(m, R)
-        for _ in range(20):
-            ang = rng.uniform(-0.8, 0.8)
-            d = np.array([np.cos(ang) * toward[0] - np.sin(ang) * toward[1],
-                          np.sin(ang) * toward[0] + np.cos(ang) * toward[1]])
-            placed = False
-            for step in np.arange(0.0, 0.12, 0.004):         # slide out from the affordance until free
+        best = None
+        for _ in range(16):
+            R = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
+            r = _footprint_radius(m, R)
+            ang = base + rng.normal(0.0, 0.9)
+            d = np.array([np.cos(ang), np.sin(ang)])
+            for step in np.arange(0.0, 0.10, 0.004):         # slide out from the affordance until free
                 xy = c + d * (r + step)
                 if placer.free(xy, r, margin=0.006):
-                    placer.add(xy, r)
-                    ids.append(world.add_object(m, _rest_on(m, R, xy, 0.0)))
-                    placed = True
+                    T = _rest_on(m, R, xy, 0.0)
+                    gain = int(np.sum(_hidden(aff, m, T, eye) & ~hidden))
+                    if best is None or gain > best[0]:
+                        best = (gain, T, xy, r)
                     break
-            if placed:
-                break
+        if best is None:
+            continue
+        gain, T, xy, r = best
+        placer.add(xy, r)
+        hidden |= _hidden(aff, m, T, eye)
+        ids.append(world.add_object(m, T))
     return ids
 
 
@@ -432,8 +470,8 @@ def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checke
     """Collision-free, reachable grasps on the GT affordance (GT meshes; evaluation / oracle only).
 
     Antipodal grasps (:class:`~atap.grasping.antipodal.AntipodalGraspGenerator`, default config) on
-    GT surface samples of the target, whose centre and both contacts lie within 1.5 cm of the GT
-    affordance. The candidates near the affordance (4 cm) are the generator's target cloud, the rest
+    GT surface samples of the target whose contacts both lie on the GT affordance (within 4 mm of a
+    GT affordance point) and whose centre lies within 1.5 cm of it. The candidates near the affordance (4 cm) are the generator's target cloud, the rest
     of the target, the other objects and the table its collision cloud. A grasp is feasible when the
     hand has an IK solution at the grasp pose with the fingers opened as the executor opens them
     (planned width + ``open_margin``, default GraspExecConfig's) touching nothing — target included —
@@ -458,11 +496,8 @@ def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checke
     if near.sum() < 30:
         return []
     grasps = AntipodalGraspGenerator().generate(target[near], np.concatenate(scene), np.random.default_rng(seed))
-    on_aff = []
-    for g in grasps:
-        pts = np.vstack([g.center[None], g.contacts]) if g.contacts is not None else g.center[None]
-        if np.all(aff.query(pts)[0] <= 0.015):
-            on_aff.append(g)
+    on_aff = [g for g in grasps if g.contacts is not None and aff.query(g.center)[0] <= 0.015
+              and np.all(aff.query(g.contacts)[0] <= 0.004)]
     feasible = []
     for g in _diverse(on_aff)[:max_checked]:
         T_hand = g.T_base_grasp @ invert(T_HAND_GRASP)
@@ -488,8 +523,8 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
         model = pool[int(rng.integers(len(pool)))] if pool else make_target(task.category, rng)
         placer = _Placer()
         target_id, support_id = _place_target(world, task, model, mode, rng, placer, cfg)
-        if mode == "pose":                      # let the mug roll onto its rest pose before occluders go in
-            world.settle(cfg.settle_steps)
+        if not np.allclose(world.object_pose(target_id)[2, :3], [0.0, 0.0, 1.0], atol=1e-6):
+            world.settle(cfg.settle_steps)      # a lying mug rolls onto its rest pose before clutter goes in
             _check_target_placed(world, target_id)
         n = int(rng.integers(cfg.n_clutter[0], cfg.n_clutter[1] + 1))
         occluder_ids: list[int] = []
