@@ -367,6 +367,8 @@ class GeometricSegmenter:
 
     def _score(self, cluster: Cluster, task: TaskSpec, plane: np.ndarray | None) -> float:
         if self.score_fn is not None:
+            if getattr(self.score_fn, "needs_category", False):
+                return float(self.score_fn(cluster.points, task.target_category, self._obs))
             return float(self.score_fn(cluster.points))
         support_z = None
         if plane is not None:  # plane height under the cluster centroid (plane is near-horizontal)
@@ -388,6 +390,7 @@ class GeometricSegmenter:
         return int(np.argmin(d_pt)) if d_pt.min() <= r else None
 
     def masks(self, obs: Observation, task: TaskSpec) -> SceneMasks:
+        self._obs = obs
         """SceneMasks for ``task``; empty target mask when no cluster qualifies.
 
         First frame (after reset): the best-scoring cluster. Later frames, with tracking on: the
@@ -425,10 +428,19 @@ MASK_PROVIDERS: dict[str, type] = {SimSegmentationMasks.id: SimSegmentationMasks
 
 
 def make_mask_provider(kind: str, **kw) -> MaskProvider:
-    """Build a mask provider by registry id (``"sim"`` or ``"geometric"``) with its keyword arguments."""
+    """Build a mask provider by registry id (``"sim"`` or ``"geometric"``) with its keyword arguments.
+
+    "geometric" chooses the target by the category shape prior's registration fit
+    (:class:`~atap.perception.target_score.ShapePriorFitScore`) unless ``score="size"`` or a
+    ``score_fn`` is given.
+    """
     cls = MASK_PROVIDERS.get(kind)
     if cls is None:
         raise ConfigError(f"unknown mask provider {kind!r}; choose one of {sorted(MASK_PROVIDERS)}")
+    if kind == "geometric" and kw.pop("score", "shape-prior") == "shape-prior" and "score_fn" not in kw:
+        from atap.perception.target_score import ShapePriorFitScore
+
+        kw["score_fn"] = ShapePriorFitScore()
     try:
         return cls(**kw)
     except TypeError as exc:

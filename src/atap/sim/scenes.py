@@ -201,13 +201,13 @@ def _cylinder(r0: float, r1: float, z0: float, z1: float, sections: int = 40) ->
 
 
 def make_cake_stand(rng: np.random.Generator, plate_height: float, plate_radius: float) -> ObjectModel:
-    """Cake stand: a round base (radius 3.5–4.5 cm), a central column (radius 1.0–1.4 cm) and a plate
+    """Cake stand: a round base (radius 3–4 cm), a central column (radius 1.0–1.4 cm) and a plate
     of ``plate_radius`` whose underside is at ``plate_height`` (object frame: z up, origin under the axis).
 
     Three convex collision pieces; a ceramic look, 0.6–1.0 kg (the centre of mass lies on the axis,
     so the stand is stable although the plate overhangs its base).
     """
-    rb, tb = rng.uniform(0.035, 0.045), rng.uniform(0.010, 0.014)
+    rb, tb = rng.uniform(0.030, 0.040), rng.uniform(0.010, 0.014)
     rc, tp = rng.uniform(0.010, 0.014), rng.uniform(0.008, 0.012)
     base = _cylinder(rb, rb - 0.004, 0.0, tb)
     column = _cylinder(rc, rc * 0.85, tb - 0.001, plate_height + 0.001, 24)
@@ -267,7 +267,7 @@ def _target_rotation(task: TaskDef, model: ObjectModel, mode: str, rng: np.rando
     """Target orientation: a random yaw, except that the affordance is turned
 
     * in the "pose" mode away (±30°) from the initial camera's ground point, so the body hides it;
-    * in the "stand" mode toward the robot's side (±100°), where the hand can come in under the plate
+    * in the "stand" mode toward the robot (±60°), where the hand can come in under the plate
       (a hand reaching back toward the robot is out of the Panda's reach).
 
     Mugs lie on their side with probability p_mug_on_side (0.5 in the "pose" mode): the handle then
@@ -278,7 +278,7 @@ def _target_rotation(task: TaskDef, model: ObjectModel, mode: str, rng: np.rando
     if mode == "pose":
         yaw = np.arctan2(xy[1] - eye[1], xy[0] - eye[0]) + rng.uniform(-np.pi / 6, np.pi / 6) - heading
     elif mode == "stand":
-        yaw = np.arctan2(-xy[1], -xy[0]) + rng.uniform(-np.deg2rad(100), np.deg2rad(100)) - heading
+        yaw = np.arctan2(-xy[1], -xy[0]) + rng.uniform(-np.deg2rad(60), np.deg2rad(60)) - heading
     else:
         yaw = rng.uniform(-np.pi, np.pi)
     R_yaw = Rotation.from_euler("z", yaw)
@@ -358,18 +358,23 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
     rb = model.params["base_radius"]
     c_aff = aff.mean(axis=0)
     aff_at_plate = _ray_xy_at(aff, h, eye)             # sight lines of the affordance at the plate's height
-    sample = tgt[np.linspace(0, len(tgt) - 1, min(len(tgt), 400)).astype(int)]
-    tgt_at_plate = _ray_xy_at(sample[sample[:, 2] < h], h, eye)
-    away = c_aff[:2] / max(np.linalg.norm(c_aff[:2]), 1e-6)    # from the robot's base to the affordance
-    for _ in range(60):
-        # the plate's centre off the affordance away from the robot (±75°): the robot side stays open
-        # for a hand coming in under the plate
-        ang = rng.uniform(-np.deg2rad(75), np.deg2rad(75))
-        d = np.array([np.cos(ang) * away[0] - np.sin(ang) * away[1], np.sin(ang) * away[0] + np.cos(ang) * away[1]])
-        centre = aff_at_plate.mean(axis=0) + d * rng.uniform(0.3, 0.8) * R
+    tm = world.model(target_id)
+    body = [p.visual for p in tm.parts if not p.is_affordance] or [tm.mesh]
+    sample = apply(world.object_pose(target_id),
+                   trimesh.sample.sample_surface_even(trimesh.util.concatenate(body), 400, seed=0)[0])
+    tgt_at_plate = _ray_xy_at(sample[sample[:, 2] < h], h, eye)   # the rest of the target, seen past the plate
+    heading = c_aff[:2] - tgt[:, :2].mean(axis=0)      # target centre → affordance: the hand's way in
+    heading = heading / max(np.linalg.norm(heading), 1e-6)
+    for _ in range(80):
+        # the plate's centre beside the affordance (70-130° off its heading): the column stays out of
+        # the way of a hand coming in under the plate from the affordance's open side
+        ang = rng.choice([-1.0, 1.0]) * rng.uniform(np.deg2rad(70), np.deg2rad(130))
+        d = np.array([np.cos(ang) * heading[0] - np.sin(ang) * heading[1],
+                      np.sin(ang) * heading[0] + np.cos(ang) * heading[1]])
+        centre = aff_at_plate.mean(axis=0) + d * rng.uniform(0.4, 1.2) * R
         hidden = np.mean(np.linalg.norm(aff_at_plate - centre, axis=1) < R - 0.005)
         seen = np.mean(np.linalg.norm(tgt_at_plate - centre, axis=1) > R + 0.005) if len(tgt_at_plate) else 1.0
-        if hidden >= 0.85 and seen >= 0.15 and placer.free(centre, rb, margin=0.012):
+        if hidden >= 0.7 and seen >= 0.2 and placer.free(centre, rb, margin=0.01):
             placer.add(centre, rb)
             return world.add_object(model, make_T(t=np.r_[centre, 0.001]))
     raise SceneRejected("stand_unplaceable")

@@ -1,0 +1,49 @@
+"""Target choice on real data: which cluster is the instruction's object? (Grounding-DINO stand-in.)
+
+The geometric segmenter proposes clusters; :class:`ShapePriorFitScore` scores each by how well the
+category's generative shape prior registers to it: score = size_plausibility · exp(ρ*), with ρ*
+the best registration reliability (Eq. 3) of the prior's completion against the cluster.
+Limitation: from one view a same-sized can is explained by a mug whose handle is hidden, so the
+fit separates shapes (mug vs box), not a mug from a handle-less cylinder.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from atap.errors import AtapError
+from atap.perception.config import PerceptionConfig
+from atap.perception.masks import size_plausibility
+from atap.perception.registration import MultiHypothesisRegistration
+from atap.perception.shape_prior import make_shape_prior
+
+
+class ShapePriorFitScore:
+    """Category-aware scorer ``score(points_base (N, 3), category, obs=None) -> float`` in [0, 1].
+
+    With ``obs`` (the frame the cluster came from) completed points that lie in space the camera
+    saw through count as ghosts (G in ρ), so a can does not fit the mug prior's handle."""
+
+    needs_category = True  #: the geometric segmenter passes the task category
+
+    def __init__(self, config: PerceptionConfig | None = None, support_z: float | None = None):
+        self.config = config or PerceptionConfig()
+        self.prior = make_shape_prior(self.config.shape_prior)
+        self.registration = MultiHypothesisRegistration(self.config.registration)
+        self.support_z = support_z
+
+    def __call__(self, points: np.ndarray, category: str, obs=None) -> float:
+        size = size_plausibility(points, category, self.support_z)
+        if size <= 0.0 or len(points) < 20:
+            return 0.0
+        try:
+            frames = [] if obs is None else [obs]
+            comps = self.prior.complete(points, frames or None, category)
+            masks = [np.ones(len(c.points), bool) for c in comps]
+            res = self.registration.register(comps, masks, points, frames)
+        except AtapError:
+            return 0.0
+        if not res.hypotheses:
+            return 0.0
+        rho = max(h.rho for h in res.hypotheses)
+        return float(size * np.exp(rho))
