@@ -1,4 +1,4 @@
-"""Command-line interface: ``atap parse | scene | demo | record | plan``.
+"""Command-line interface: ``atap parse | scene | demo | record | plan | bench | report``.
 
 Each sub-command imports what it needs lazily so ``atap parse`` stays fast.
 Exit codes: 0 success, 2 user error (bad instruction, bad input, bad config).
@@ -80,6 +80,36 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _csv(text: str) -> list[str]:
+    """Parse "a,b,c" into ["a", "b", "c"] (blank items dropped)."""
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from atap.episode.config import load_config
+    from atap.episode.methods import METHODS
+    from atap.eval.bench import plan_episodes, run_bench
+
+    config = load_config(args.config, args.set)
+    methods = args.methods if args.methods else list(METHODS)
+    specs = plan_episodes(args.tasks, args.seeds, methods, config, objects_file=args.objects,
+                          with_trace=args.artifacts)
+    summary = run_bench(specs, args.out, executor=args.executor, workers=args.workers, ray_address=args.ray_address,
+                        retries=args.retries, artifacts=args.artifacts, retry_errors=args.retry_errors,
+                        progress=not args.quiet,
+                        argv={k: v for k, v in vars(args).items() if k != "func"})
+    print(json.dumps({**summary.to_dict(), "config_hash": config.hash()}))
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from atap.eval.report import write_report
+
+    written = write_report(args.results)
+    print(json.dumps({"results": args.results, "written": [str(p) for p in written]}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="atap", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -122,6 +152,30 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("plan", help="run the planner over a recording and print the next decision")
     s.add_argument("recording")
     s.set_defaults(func=cmd_plan)
+
+    s = sub.add_parser("bench", help="run methods × tasks × seeds into a resumable results.jsonl")
+    s.add_argument("--tasks", type=_csv, default=_csv("mug-pour,knife-cut,scissors-cut"),
+                   help="comma-separated task ids (default: all three)")
+    s.add_argument("--seeds", type=_seeds, default=_seeds("0-99"), help="e.g. 0-99 or 1,5,7 (default 0-99)")
+    s.add_argument("--methods", type=_csv, default=None, help="comma-separated method ids (default: all registered)")
+    s.add_argument("--out", required=True, help="results directory, e.g. results/NAME")
+    s.add_argument("--workers", type=int, default=None, help="parallel episodes (default: CPU count)")
+    s.add_argument("--executor", default="local", choices=["local", "ray", "inline"],
+                   help="local process pool (default), Ray tasks, or inline (this process, debugging)")
+    s.add_argument("--ray-address", default=None, help="existing Ray cluster (default: start a local one)")
+    s.add_argument("--objects", default=None, help="YAML user-object spec: scenes use these objects")
+    s.add_argument("--config", default=None, help="YAML config (any subset of sections)")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="config override, repeatable (e.g. --set planner.T=3)")
+    s.add_argument("--artifacts", action="store_true", help="also write each episode's full JSON (with trace)")
+    s.add_argument("--retries", type=int, default=1, help="re-runs of a failed or lost episode (default 1)")
+    s.add_argument("--retry-errors", action="store_true", help="re-run episodes whose stored row is an error")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_bench)
+
+    s = sub.add_parser("report", help="tables, occlusion plot, ablation, failure flow, compute from a results dir")
+    s.add_argument("results", help="results directory written by `atap bench`")
+    s.set_defaults(func=cmd_report)
     return p
 
 

@@ -32,6 +32,11 @@ class ATAPConfig:
     """Mask provider id: "sim" (simulator segmentation) or "geometric" (plane + clustering, real data)."""
     grasp_generator: str = "antipodal"
     """Grasp generator id."""
+    grasp_completion_radius: float = 0.02
+    """Grasp sampling cloud = observed target ∪ the best hypothesis' registered completion points
+    within this distance (m) of the affordance used for grasping (0 disables: observed cloud only,
+    as in the paper). The sampler needs both contact sides; the verified hypothesis supplies the
+    unobserved side of a handle the views saw from one side only."""
     scene_crop: float = 0.35
     """Scene points farther than this (m) from the target centroid are ignored for grasp collisions."""
     seed: int = 0

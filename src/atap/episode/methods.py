@@ -1,7 +1,15 @@
-"""Registry of benchmark methods by string id; each builds an ATAP-like factory with ``start()``.
+"""Registry of benchmark methods by string id (paper Sec. V, Table I rows, ablations and bounds).
 
-All active methods share the candidate generator, feasibility checks, budget T, grasp generator
-and execution; they differ only in their view policy (and, for ablations, in K or T).
+``METHODS[id](config, robot, world, scene) -> ATAP`` builds the factory whose sessions run that
+method. All active methods share the candidate generator, feasibility checks, budget T
+(``config.planner.T``), grasp generator, grasp ranking Q(g) and execution; they differ in their view
+policy (:mod:`atap.planning.baselines`, :mod:`atap.episode.oracle`), in the affordance set the grasp
+is ranked with, and, for the ablations, in K or T.
+
+A results row names the method id and its full configuration: :func:`effective_config` gives the
+ATAPConfig the method really runs with (e.g. T = 0 for fixed-view / atap-no-active, K = 1 for
+atap-single-hyp) and :func:`method_params` the baseline's own parameters; :func:`describe_method`
+returns both (JSON-able) with the builder's docstring.
 """
 
 from __future__ import annotations
@@ -14,40 +22,136 @@ import numpy as np
 from atap.episode.config import ATAPConfig
 from atap.episode.session import ATAP
 from atap.errors import ConfigError
-from atap.planning.baselines import RandomViewPlanner
+from atap.planning.baselines import (FixedViewPlanner, GroundingConfig, NoActivePlanner, RandomViewPlanner,
+                                     ReconNBVPlanner, SemanticNBVPlanner)
+from atap.planning.recon import ReconConfig
+
+
+def _with_T(config: ATAPConfig, T: int) -> ATAPConfig:
+    return config.replace(planner=replace(config.planner, T=T))
 
 
 def _atap(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """ATAP, the full method: multi-hypothesis imagination (K = 3), affordance-targeted NBV
+    (ΔH + q̄ − w_c c_move), joint termination (r_t < τ_r ∧ H_t < τ_H) ∨ t ≥ T, grasp on A_ver = S^(k*)."""
     return ATAP(config, robot=robot)
 
 
 def _no_active(config: ATAPConfig, robot, world, scene) -> ATAP:
-    return ATAP(config.replace(planner=replace(config.planner, T=0)), robot=robot)
+    """Ablation "w/o active perception": ATAP's perception on the initial view only (T = 0); the grasp
+    is ranked with the imagined affordance A^(k*) of the best-supported hypothesis (verified or not)."""
+    cfg = effective_config("atap-no-active", config)
+    return ATAP(cfg, robot=robot, view_policy=NoActivePlanner(cfg.planner))
 
 
 def _single_hyp(config: ATAPConfig, robot, world, scene) -> ATAP:
-    perception = replace(config.perception, registration=replace(config.perception.registration, K=1))
-    return ATAP(config.replace(perception=perception), robot=robot)
+    """Ablation "w/o multi-hypothesis": K = 1, only the best-supported registration drives view
+    selection (ΔH = 0, so v* maximises q̄ − w_c c_move) and termination (H_t = 0: stop on r_t < τ_r or T)."""
+    return ATAP(effective_config("atap-single-hyp", config), robot=robot)
 
 
 def _random(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Bound "random-nbv": a uniformly random feasible candidate each step (seeded by config.seed and the
+    scene seed), ATAP's termination rule and grasp pipeline."""
     rng = np.random.default_rng([config.seed, scene.seed if scene is not None else 0, 7])
     return ATAP(config, robot=robot, view_policy=RandomViewPlanner(config.planner, rng))
 
 
+def _fixed_view(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Baseline "AffordGrasp" (fixed-view TOG): no view change (T = 0), affordance predicted on the
+    observed target points of the initial view only (label transfer from the best registration, no
+    imagined hidden geometry), grasp on that visible affordance; if none is visible, the best grasp on
+    the visible target (recorded fallback, source "visible-target")."""
+    cfg = effective_config("fixed-view", config)
+    return ATAP(cfg, robot=robot, view_policy=FixedViewPlanner(cfg.planner, GroundingConfig()))
+
+
+def _recon(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Baseline "Recon. NBV" (Breyer et al. 2022 / active_grasp): TSDF (40³ over 0.3 m) volumetric
+    information gain of rear-side target-box voxels, v* = argmax gain, stop when gain < min_gain or at
+    T; then ATAP's affordance prediction and grasp pipeline on the accumulated cloud."""
+    return ATAP(config, robot=robot, view_policy=ReconNBVPlanner(config.planner, ReconConfig()))
+
+
+def _semantic(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Baseline "Semantic NBV" (APeG-like): maximise newly visible, unoccluded target surface (not the
+    affordance) − w_c c_move; stop as soon as the fixed-view affordance grounding finds the affordance in
+    the current view (grasp on it), else at T."""
+    return ATAP(config, robot=robot, view_policy=SemanticNBVPlanner(config.planner, GroundingConfig()))
+
+
+def _oracle(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Bound "oracle-nbv" (EXPLICITLY ORACLE, reads simulator GT): views maximise newly visible GT
+    affordance points, stop at ≥ 80 % seen / no gain / T, grasp ranked with the GT affordance points."""
+    from atap.episode.oracle import OracleConfig, OracleViewPlanner
+
+    if world is None or scene is None:
+        raise ConfigError("oracle-nbv reads the simulator's ground truth: it needs the world and the scene")
+    return ATAP(config, robot=robot,
+                view_policy=OracleViewPlanner(world, scene.target_id, config.planner, OracleConfig()))
+
+
 METHODS: dict[str, Callable] = {
     "atap": _atap,
+    "fixed-view": _fixed_view,
+    "recon-nbv": _recon,
+    "semantic-nbv": _semantic,
     "atap-no-active": _no_active,
     "atap-single-hyp": _single_hyp,
     "random-nbv": _random,
+    "oracle-nbv": _oracle,
 }  #: method id -> builder(config, robot, world, scene) -> ATAP
+
+#: Methods whose results depend on simulator ground truth beyond evaluation (bounds, not robot methods).
+ORACLE_METHODS = frozenset({"oracle-nbv"})
+
+
+def _check(method: str) -> None:
+    if method not in METHODS:
+        raise ConfigError(f"unknown method {method!r}; registered: {sorted(METHODS)}")
+
+
+def effective_config(method: str, config: ATAPConfig) -> ATAPConfig:
+    """The ATAPConfig ``method`` actually runs with, given the requested ``config`` (T = 0 for
+    fixed-view and atap-no-active, K = 1 for atap-single-hyp; unchanged otherwise)."""
+    _check(method)
+    if method in ("fixed-view", "atap-no-active"):
+        return _with_T(config, 0)
+    if method == "atap-single-hyp":
+        return config.replace(perception=replace(config.perception,
+                                                 registration=replace(config.perception.registration, K=1)))
+    return config
+
+
+def method_params(method: str) -> dict:
+    """JSON-able parameters of the method's own policy (beyond ATAPConfig); {} for ATAP variants."""
+    _check(method)
+    if method == "recon-nbv":
+        return {"recon": ReconConfig().to_dict()}
+    if method in ("fixed-view", "semantic-nbv"):
+        return {"grounding": GroundingConfig().to_dict()}
+    if method == "oracle-nbv":
+        from atap.episode.oracle import OracleConfig
+
+        return {"oracle": OracleConfig().to_dict()}
+    if method == "random-nbv":
+        return {"rng": "default_rng([config.seed, scene.seed, 7])"}
+    return {}
+
+
+def describe_method(method: str, config: ATAPConfig | None = None) -> dict:
+    """{"id", "doc", "oracle", "config" (effective ATAPConfig dict), "config_hash", "params"} for a results row."""
+    _check(method)
+    cfg = effective_config(method, config or ATAPConfig())
+    doc = " ".join((METHODS[method].__doc__ or "").split())
+    return {"id": method, "doc": doc, "oracle": method in ORACLE_METHODS, "config": cfg.to_dict(),
+            "config_hash": cfg.hash(), "params": method_params(method)}
 
 
 def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
     """The ATAP factory of ``method`` for a simulated world (robot = the sim Panda)."""
     from atap.episode.sim_episode import SimRobot
 
-    if method not in METHODS:
-        raise ConfigError(f"unknown method {method!r}; registered: {sorted(METHODS)}")
+    _check(method)
     exclude = (scene.target_id,) if scene is not None else ()
     return METHODS[method](config, SimRobot(world, grasp_exclude=exclude), world, scene)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from atap.episode.config import ATAPConfig
 from atap.episode.decisions import GraspDecision, NextView
@@ -103,6 +104,8 @@ class Session:
         self.state = None
         self.last_plan = None
         self.last_view_plan = None
+        self.grasp_affordance: np.ndarray | None = None
+        """(M, 3) the affordance set the grasp was ranked with (A_ver, or a baseline's override)."""
         self.done = False
         if isinstance(robot, AnyPose):
             self.notes.append("no robot model given: every view and grasp is assumed reachable")
@@ -137,8 +140,11 @@ class Session:
         state = self.state
         notes.extend(getattr(state, "notes", []) or [])
         timings = {"perception_update": time.perf_counter() - t0, **dict(state.timings)}
+        # Hook for baseline policies that need the perception state (target cloud for recon-nbv's box,
+        # observed points for fixed-view / semantic-nbv grounding): they declare ``wants_state = True``.
+        extra = {"state": state} if getattr(self.view_policy, "wants_state", False) else {}
         plan = self.view_policy.plan(state.hypotheses, state.weights, self.frames, state.boxes,
-                                     state.points.mean(axis=0), self.robot, self.t)
+                                     state.points.mean(axis=0), self.robot, self.t, **extra)
         self.last_plan = plan
         timings.update(plan.timings)
         hyps = [_hypothesis_summary(h, w) for h, w in zip(state.hypotheses, state.weights)]
@@ -188,6 +194,12 @@ class Session:
         return voxel_downsample(allp, 0.004)[0]
 
     def _affordance_for_grasp(self, plan, rec: StepRecord) -> tuple[np.ndarray, str]:
+        override = getattr(plan, "grasp_affordance", None)
+        if override is not None:   # baseline hook (fixed-view, semantic-nbv, no-active, oracle): (A, source, note)
+            A, source, note = override
+            if note:
+                rec.notes.append(note)
+            return np.asarray(A, float).reshape(-1, 3), str(source)
         hyps = self.state.hypotheses
         if not hyps:
             rec.notes.append("fallback: no hypothesis, grasp ranked by quality only")
@@ -200,14 +212,32 @@ class Session:
         rec.notes.append("fallback: no verified affordance point; using the best hypothesis' predicted affordance")
         return A, "best-hypothesis"
 
+    def _grasp_cloud(self, plan, A: np.ndarray, rec: StepRecord) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) grasp sampling cloud and (N,) view ids: the observed target plus, near the grasp
+        affordance A, the best hypothesis' registered completion (view id of the nearest camera)."""
+        state, radius = self.state, self.config.grasp_completion_radius
+        if radius <= 0 or len(A) == 0 or not state.hypotheses:
+            return state.points, state.view_ids
+        comp = state.hypotheses[plan.k_star].points
+        near = cKDTree(A).query(comp, distance_upper_bound=radius)[0] < radius
+        if not near.any():
+            return state.points, state.view_ids
+        cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
+        extra = comp[near]
+        vids = np.argmin(np.linalg.norm(extra[:, None] - cams[None], axis=2), axis=1)
+        rec.notes.append(f"grasp cloud: {len(state.points)} observed + {len(extra)} completion points near the affordance")
+        return np.concatenate([state.points, extra]), np.concatenate([state.view_ids, vids]).astype(state.view_ids.dtype)
+
     def _select_grasp(self, plan, rec: StepRecord) -> GraspDecision:
         t0 = time.perf_counter()
         A_ver, source = self._affordance_for_grasp(plan, rec)
+        self.grasp_affordance = A_ver
         state = self.state
         cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
+        points, view_ids = self._grasp_cloud(plan, A_ver, rec)
         try:
-            cands = self.grasp_generator.generate(state.points, self.scene_points(), self.rng,
-                                                  camera_positions=cams, view_ids=state.view_ids)
+            cands = self.grasp_generator.generate(points, self.scene_points(), self.rng,
+                                                  camera_positions=cams, view_ids=view_ids)
         except PerceptionError as e:
             rec.notes.append(f"grasp generation failed: {e}")
             return GraspDecision(None, 0.0, 0.0, affordance_source=source, ok=False, reason=f"grasp_generation: {e}",

@@ -16,7 +16,7 @@ from atap.episode.decisions import GraspDecision, NextView
 from atap.errors import AtapError
 from atap.geometry.transforms import invert
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP, ReachResult
-from atap.sim.grasp_exec import execute_grasp
+from atap.sim.grasp_exec import check_grasp_motion, execute_grasp
 from atap.sim.gt_visibility import affordance_visibility
 
 FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
@@ -40,16 +40,15 @@ class SimRobot:
         return self.world.check_camera_pose(T_base_cam)
 
     def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
-        """IK + collision at the grasp (fingers open to width + 1 cm) and at the pre-grasp offset."""
+        """IK + collision at the grasp (fingers open to width + 1 cm), then the same pre-grasp,
+    approach-path and lift-path IK that execution needs (``check_grasp_motion``)."""
         T_hand = T_base_grasp @ invert(T_HAND_GRASP)
         opening = min(width + 0.01, PANDA_MAX_OPENING)
         res = self.world.solve_hand_pose(T_hand, finger_width=opening, exclude=self.grasp_exclude,
                                          pos_tol=0.005, ang_tol_deg=3.0)
         if not res.ok:
             return res
-        pre = T_hand.copy()
-        pre[:3, 3] -= self.pregrasp_offset * T_base_grasp[:3, 2]
-        return self.world.solve_hand_pose(pre, finger_width=opening, pos_tol=0.005, ang_tol_deg=3.0)
+        return check_grasp_motion(self.world, T_base_grasp, width)
 
 
 @dataclass
@@ -81,14 +80,17 @@ class EpisodeResult:
         return d
 
 
-def classify_failure(world, target_id: int, decision: GraspDecision | None, outcome, perception_ok: bool,
+def classify_failure(gt_affordance: np.ndarray, decision: GraspDecision | None, outcome, perception_ok: bool,
                      predicted_affordance: np.ndarray | None) -> tuple[str | None, str]:
-    """Failure-flow stage (paper Sec. V.D) from GT: where did the first thing go wrong?"""
+    """Failure-flow stage (paper Sec. V.D) from GT: where did the first thing go wrong?
+
+    gt_affordance: (M, 3) GT affordance points at the target's pose when the grasp was chosen
+    (before execution moved it)."""
     if outcome is not None and outcome.fgs:
         return None, "ok"
     if not perception_ok:
         return "target_localisation", "target not segmented / perception failed"
-    gt = cKDTree(world.affordance_points_world(target_id))
+    gt = cKDTree(gt_affordance)
     if predicted_affordance is None or len(predicted_affordance) == 0:
         return "affordance_prediction", "no affordance predicted"
     if gt.query(predicted_affordance.mean(axis=0))[0] > AFFORDANCE_TOL and \
@@ -144,12 +146,13 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     if session is not None and session.state is not None and session.state.hypotheses:
         plan = session.last_plan
         predicted = session.state.hypotheses[plan.k_star if plan is not None else 0].affordance_points
+    gt_affordance = world.affordance_points_world(target)
     outcome = None
     t1 = time.perf_counter()
     if execute and isinstance(decision, GraspDecision) and decision.ok:
         outcome = execute_grasp(world, decision.T_base_grasp, decision.width, target)
     exec_time = time.perf_counter() - t1
-    stage, reason = classify_failure(world, target, decision, outcome, perception_ok, predicted)
+    stage, reason = classify_failure(gt_affordance, decision, outcome, perception_ok, predicted)
     timings: dict = {"loop": loop_time, "execution": exec_time, "total": time.perf_counter() - t0}
     trace = [r.to_dict() for r in session.trace] if session is not None else []
     for rec in trace:

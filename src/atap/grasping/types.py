@@ -98,10 +98,17 @@ def _make_antipodal(**cfg: Any) -> GraspGenerator:
     return AntipodalGraspGenerator(AntipodalConfig.from_dict(cfg))
 
 
-#: Registered grasp generators by string id. "contact-graspnet" (optional cgn-pytorch extra) goes
-#: here once its adapter exists; factories import their heavy dependencies lazily.
+def _make_contact_graspnet(**cfg: Any) -> GraspGenerator:
+    from atap.grasping.contact_graspnet import ContactGraspNetConfig, ContactGraspNetGenerator
+
+    return ContactGraspNetGenerator(ContactGraspNetConfig.from_dict(cfg))
+
+
+#: Registered grasp generators by string id; factories import their heavy dependencies lazily
+#: ("contact-graspnet" needs the optional cgn extra: torch, torch_geometric, cgn-pytorch).
 GRASP_GENERATORS: dict[str, Callable[..., GraspGenerator]] = {
     "antipodal": _make_antipodal,
+    "contact-graspnet": _make_contact_graspnet,
 }
 
 

@@ -328,8 +328,16 @@ class ChatCompletionsParser:
 # Registry
 # ------------------------------------------------------------------------------------------------
 
+def _embedding_parser(**kw) -> TaskParser:
+    """Lazy factory of the MiniLM parser (extra ``atap[nlp]``; imports torch only when built)."""
+    from atap.perception.embedding_parser import EmbeddingTaskParser
+
+    return EmbeddingTaskParser(**kw)
+
+
 TASK_PARSERS: dict[str, type] = {KnowledgeBaseParser.id: KnowledgeBaseParser,
-                                 ChatCompletionsParser.id: ChatCompletionsParser}
+                                 ChatCompletionsParser.id: ChatCompletionsParser,
+                                 "embedding": _embedding_parser}
 
 
 def make_task_parser(kind: str = "keyword", **kw) -> TaskParser:

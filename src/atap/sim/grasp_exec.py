@@ -181,6 +181,29 @@ def execute_grasp(world, T_base_grasp: np.ndarray, width: float, target_id: int,
 
 
 # ---------------------------------------------------------------------- planning
+def check_grasp_motion(world, T_base_grasp: np.ndarray, width: float, cfg: GraspExecConfig = GraspExecConfig()):
+    """Kinematic check of what :func:`execute_grasp` will need, without moving anything: a
+    collision-free reachable pre-grasp, a continuous IK approach path and a lift path (the 180°
+    twin about the approach axis is tried too). Returns atap.robot.ReachResult."""
+    from atap.robot import ReachResult
+
+    opening = float(min(width + cfg.open_margin, PANDA_MAX_OPENING))
+    saved = world.panda.snapshot()
+    try:
+        for T in (T_base_grasp, T_base_grasp @ make_T(np.diag([-1.0, -1.0, 1.0]))):
+            path = _approach_path(world, T, opening, cfg)
+            if isinstance(path, GraspOutcome):
+                reason = path.reason
+            elif isinstance(_lift_path(world, T, path[-1], cfg), GraspOutcome):
+                reason = "ik"
+            else:
+                return ReachResult(True, "ok")
+            if not cfg.try_flipped:
+                break
+        return ReachResult(False, reason)
+    finally:
+        world.panda.restore(saved)
+
 def _approach_path(world, T_base_grasp: np.ndarray, opening: float, cfg: GraspExecConfig):
     """(N, 7) joint waypoints from the pre-grasp to the grasp, or a failed GraspOutcome."""
     T_pre_hand = hand_pose_for_grasp(pregrasp_pose(T_base_grasp, cfg.pregrasp_offset))

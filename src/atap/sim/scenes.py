@@ -14,8 +14,8 @@ pose". Each seed draws one *occlusion mode* (``SceneConfig.mode_weights``, per t
   graspable) from the side, under the plate (high o_aff);
 * ``"pose"``  — mugs only: the mug lies on its side with the handle turned toward the table, so its
   own body hides the handle from above (own-pose occlusion, moderate to high o_aff);
-* ``"boxes"`` — 1–3 tall boxes / bottles stand right next to the affordance on the camera side
-  (moderate occlusion; strong where the target is far from the image centre).
+* ``"boxes"`` — 1–2 tall boxes / bottles stand next to the affordance (3 cm off), where they hide the
+  most of it (moderate occlusion; strong where the target is far from the image centre).
 
 The mode is drawn from ``default_rng([seed])`` once per seed; rejected draws are resampled within
 the same mode, so the modes' shares do not depend on which scenes happen to be rejected.
@@ -68,8 +68,8 @@ OCCLUSION_MODES = ("none", "stand", "pose", "boxes")   #: see the module docstri
 def _default_mode_weights() -> dict[str, dict[str, float]]:
     return {
         "mug": {"none": 0.30, "stand": 0.30, "pose": 0.15, "boxes": 0.25},
-        "knife": {"none": 0.32, "stand": 0.40, "boxes": 0.28},
-        "scissors": {"none": 0.32, "stand": 0.40, "boxes": 0.28},
+        "knife": {"none": 0.30, "stand": 0.45, "boxes": 0.25},
+        "scissors": {"none": 0.30, "stand": 0.45, "boxes": 0.25},
     }
 
 
@@ -82,14 +82,17 @@ class SceneConfig:
     mode_weights: dict = field(default_factory=_default_mode_weights)
     """Target category -> {occlusion mode: probability} (normalised; modes in OCCLUSION_MODES, "pose"
     only for mugs). A category not listed uses {"none": 0.5, "boxes": 0.5}."""
-    n_box_occluders: tuple[int, int] = (1, 3)
+    n_box_occluders: tuple[int, int] = (1, 2)
     """Inclusive range of tall boxes / bottles placed next to the affordance in the "boxes" mode."""
-    p_mug_on_side: float = 0.2
-    """Probability that a mug lies on its side (0.5 in the "pose" mode)."""
+    p_mug_on_side: float = 0.25
+    """Probability that a mug lies on its side in the "boxes" mode (0.5 in "pose", 0 otherwise)."""
     stand_height: tuple[float, float] = (0.12, 0.18)
     """Range of the cake stand's plate height (m); raised to clear the target's top by >= 3 cm."""
     stand_radius: tuple[float, float] = (0.08, 0.11)
     """Range of the cake stand's plate radius (m)."""
+    stand_cover: tuple[float, float] = (0.35, 0.9)
+    """The stand is placed to hide between c and c + 0.15 of the affordance points the initial camera
+    would see (o_aff's V_ref), c drawn from this range (stands give moderate as well as high o_aff)."""
     keep_out: float = 0.06
     """Non-occluding clutter keeps its footprint this far (m, xy) from the GT affordance."""
     min_target_pixels: int = 150
@@ -264,25 +267,31 @@ def _affordance_heading(model: ObjectModel) -> float:
 
 def _target_rotation(task: TaskDef, model: ObjectModel, mode: str, rng: np.random.Generator, cfg: SceneConfig,
                      xy: np.ndarray) -> np.ndarray:
-    """Target orientation: a random yaw, except that the affordance is turned
+    """Target orientation: a yaw that turns the affordance (its heading from the object's centre)
 
-    * in the "pose" mode away (±30°) from the initial camera's ground point, so the body hides it;
-    * in the "stand" mode toward the robot (±60°), where the hand can come in under the plate
-      (a hand reaching back toward the robot is out of the Panda's reach).
+    * "none": toward the initial camera's ground point (±80°), so the body does not hide it;
+    * "pose": away from it (±30°), so the body hides it (own-pose occlusion);
+    * "stand": toward the robot (±60°), where the hand can come in under the plate (a hand reaching
+      back toward the robot is out of the Panda's reach);
+    * "boxes": anywhere.
 
-    Mugs lie on their side with probability p_mug_on_side (0.5 in the "pose" mode): the handle then
-    points along (cos ρ, 0, sin ρ) before the yaw, ρ = -(30–40)°: close to the rest pose of a lying
-    mug, which rolls until its handle's end touches the table (a lying mug never keeps its handle up)."""
+    Mugs lie on their side with probability p_mug_on_side in the "boxes" mode and 0.5 in the "pose"
+    mode: the handle then points along (cos ρ, 0, sin ρ) before the yaw, ρ = -(30–40)°, close to the
+    rest pose of a lying mug, which rolls until its handle's end touches the table (a lying mug never
+    keeps its handle up, so lying mugs always hide part of their handle under the body)."""
     eye = _camera_eye()
     heading = _affordance_heading(model) if len(model.affordance_points) else 0.0
-    if mode == "pose":
-        yaw = np.arctan2(xy[1] - eye[1], xy[0] - eye[0]) + rng.uniform(-np.pi / 6, np.pi / 6) - heading
+    to_camera = np.arctan2(eye[1] - xy[1], eye[0] - xy[0])
+    if mode == "none":
+        yaw = to_camera + rng.uniform(-np.deg2rad(80), np.deg2rad(80)) - heading
+    elif mode == "pose":
+        yaw = to_camera + np.pi + rng.uniform(-np.pi / 6, np.pi / 6) - heading
     elif mode == "stand":
         yaw = np.arctan2(-xy[1], -xy[0]) + rng.uniform(-np.deg2rad(60), np.deg2rad(60)) - heading
     else:
         yaw = rng.uniform(-np.pi, np.pi)
     R_yaw = Rotation.from_euler("z", yaw)
-    p_side = 0.5 if mode == "pose" else cfg.p_mug_on_side
+    p_side = {"pose": 0.5, "boxes": cfg.p_mug_on_side}.get(mode, 0.0)
     if task.category != "mug" or rng.random() >= p_side:
         return R_yaw.as_matrix()
     roll = -rng.uniform(np.deg2rad(30), np.deg2rad(40))
@@ -343,40 +352,58 @@ def _shadows(xy: np.ndarray, r: float, height: float, aff: np.ndarray, eye: np.n
     return False
 
 
+def _reference_visible(world: World, target_id: int) -> np.ndarray:
+    """(M,) bool: GT affordance points seen by the initial camera with the affordance rendered alone
+    (o_aff's V_ref set)."""
+    from atap.sim.gt_visibility import _affordance_scene, visible_points
+
+    return visible_points(world.affordance_points_world(target_id), _affordance_scene(world, target_id),
+                          world.camera_pose(), world.K, (world.cfg.height, world.cfg.width))
+
+
 def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer: _Placer,
                  cfg: SceneConfig) -> int:
-    """A cake stand whose plate hides the affordance from the initial camera while part of the
-    target stays in view; its base and column keep clear of the target. Raises SceneRejected."""
-    eye = _camera_eye()
+    """A cake stand whose plate hides a drawn share of the affordance (of its V_ref points) from the
+    initial camera while part of the target stays in view; its base and column keep clear of the
+    target. Raises SceneRejected("stand_unplaceable") when no such spot is found."""
+    eye = world.camera_pose()[:3, 3]
     aff = world.affordance_points_world(target_id)
-    tgt = apply(world.object_pose(target_id), world.model(target_id).mesh.vertices)
+    ref = aff[_reference_visible(world, target_id)]
+    tm = world.model(target_id)
+    T_tgt = world.object_pose(target_id)
+    tgt = apply(T_tgt, tm.mesh.vertices)
     top = float(tgt[:, 2].max())
     lo_h = max(cfg.stand_height[0], top + 0.03)
     h = float(rng.uniform(lo_h, max(cfg.stand_height[1], lo_h + 0.02)))
     R = float(rng.uniform(*cfg.stand_radius))
     model = make_cake_stand(rng, h, R)
     rb = model.params["base_radius"]
+    if len(ref) == 0:
+        raise SceneRejected("stand_unplaceable")
     c_aff = aff.mean(axis=0)
-    aff_at_plate = _ray_xy_at(aff, h, eye)             # sight lines of the affordance at the plate's height
-    tm = world.model(target_id)
+    aff_at_plate = _ray_xy_at(ref, h, eye)             # sight lines of the affordance at the plate's height
     body = [p.visual for p in tm.parts if not p.is_affordance] or [tm.mesh]
-    sample = apply(world.object_pose(target_id),
-                   trimesh.sample.sample_surface_even(trimesh.util.concatenate(body), 400, seed=0)[0])
+    sample = apply(T_tgt, trimesh.sample.sample_surface(trimesh.util.concatenate(body), 400, seed=0)[0])
     tgt_at_plate = _ray_xy_at(sample[sample[:, 2] < h], h, eye)   # the rest of the target, seen past the plate
     heading = c_aff[:2] - tgt[:, :2].mean(axis=0)      # target centre → affordance: the hand's way in
     heading = heading / max(np.linalg.norm(heading), 1e-6)
-    for _ in range(80):
+    want = float(rng.uniform(*cfg.stand_cover))        # share of V_ref the stand is to hide
+    for _ in range(150):
         # the plate's centre beside the affordance (70-130° off its heading): the column stays out of
         # the way of a hand coming in under the plate from the affordance's open side
         ang = rng.choice([-1.0, 1.0]) * rng.uniform(np.deg2rad(70), np.deg2rad(130))
         d = np.array([np.cos(ang) * heading[0] - np.sin(ang) * heading[1],
                       np.sin(ang) * heading[0] + np.cos(ang) * heading[1]])
-        centre = aff_at_plate.mean(axis=0) + d * rng.uniform(0.4, 1.2) * R
-        hidden = np.mean(np.linalg.norm(aff_at_plate - centre, axis=1) < R - 0.005)
+        centre = aff_at_plate.mean(axis=0) + d * rng.uniform(0.3, 1.3) * R
+        approx = np.mean(np.linalg.norm(aff_at_plate - centre, axis=1) < R)
+        if not (want - 0.2 <= approx <= want + 0.35) or not placer.free(centre, rb, margin=0.01):
+            continue
         seen = np.mean(np.linalg.norm(tgt_at_plate - centre, axis=1) > R + 0.005) if len(tgt_at_plate) else 1.0
-        if hidden >= 0.7 and seen >= 0.2 and placer.free(centre, rb, margin=0.01):
+        T = make_T(t=np.r_[centre, 0.001])
+        hidden = float(np.mean(_hidden(ref, model, T, eye)))
+        if want <= hidden <= want + 0.15 and seen >= 0.2:
             placer.add(centre, rb)
-            return world.add_object(model, make_T(t=np.r_[centre, 0.001]))
+            return world.add_object(model, T)
     raise SceneRejected("stand_unplaceable")
 
 
@@ -389,11 +416,14 @@ def _hidden(points: np.ndarray, model: ObjectModel, T: np.ndarray, eye: np.ndarr
     return ~scene.unoccluded(points, eye, tol=0.003)
 
 
-def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator, placer: _Placer) -> list[int]:
+def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator, placer: _Placer,
+                 gap: float = 0.03) -> list[int]:
     """Up to ``n`` tall boxes / bottles right next to the target, each where it hides the most of the
-    affordance (not yet hidden) from the initial camera among 16 random free spots around it."""
+    affordance (not yet hidden) from the initial camera among 16 random free spots around it. Each
+    keeps ``gap`` (m) from the affordance, room for a finger."""
     eye = _camera_eye()
     aff = world.affordance_points_world(target_id)
+    aff_xy = cKDTree(aff[:, :2])
     c = aff.mean(axis=0)[:2]
     toward = eye[:2] - c
     base = np.arctan2(toward[1], toward[0]) if np.linalg.norm(toward) > 0.02 else rng.uniform(-np.pi, np.pi)
@@ -409,7 +439,7 @@ def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator,
             d = np.array([np.cos(ang), np.sin(ang)])
             for step in np.arange(0.0, 0.10, 0.004):         # slide out from the affordance until free
                 xy = c + d * (r + step)
-                if placer.free(xy, r, margin=0.006):
+                if placer.free(xy, r, margin=0.006) and aff_xy.query(xy)[0] >= r + gap:
                     T = _rest_on(m, R, xy, 0.0)
                     gain = int(np.sum(_hidden(aff, m, T, eye) & ~hidden))
                     if best is None or gain > best[0]:

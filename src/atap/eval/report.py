@@ -1,0 +1,478 @@
+"""``atap report results/NAME``: the paper's Sec. V tables and figure from a results.jsonl.
+
+Writes into the results directory:
+
+* ``table.md`` / ``table.csv`` — Table I layout: GS, FGS, Steps per task and their average, methods
+  in rows, with the number of scenes (n) and a 95 % Wilson interval on FGS; the paper's Table I
+  beside it for comparison;
+* ``occlusion.md`` / ``occlusion.png`` — FGS per initial-occlusion bin (o_aff low / moderate / high);
+* ``ablation_high_occlusion.md`` — Table II: atap vs atap-single-hyp (and atap-no-active) on the
+  high-occlusion scenes (o_aff ≥ 0.6) that every compared method has;
+* ``failure_flow.md`` — unsuccessful episodes by failure stage per method;
+* ``compute.md`` — median time per episode and per stage, episodes per minute.
+
+Counting rules (stated in every file):
+
+* a row whose *scene* could not be built (``error.where == "scene"``) is not a scene: it is left out
+  of every rate and listed under errors;
+* a row whose episode raised or whose worker was lost after retries is a failed episode (GS = FGS
+  = 0) and is counted in n and in the "errors" column;
+* Steps is averaged over the episodes that ran (error rows have no steps);
+* the Average columns are the mean of the per-task rates and steps (as the paper's Table I);
+  their n is the total and their interval is Wilson's on the pooled counts.
+
+Everything is sorted by method order / task order / key, never by completion order.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import statistics
+from collections import Counter, defaultdict
+from pathlib import Path
+
+from atap.eval.results import RESULTS_FILE, read_results, read_runs
+
+Z95 = 1.959963984540054
+TASK_ORDER = ("mug-pour", "knife-cut", "scissors-cut")
+METHOD_ORDER = ("fixed-view", "recon-nbv", "semantic-nbv", "atap-no-active", "atap-single-hyp", "atap",
+                "oracle-nbv", "random-nbv")
+FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
+STAGE_LABELS = {"target_localisation": "target localisation", "affordance_prediction": "affordance prediction",
+                "grasp_selection": "grasp selection", "grasp_execution": "grasp execution"}
+BINS = ("low", "moderate", "high")
+ABLATION_METHODS = ("atap", "atap-single-hyp", "atap-no-active")
+
+#: The paper's Table I (ManiSkill3, 100 scenes per task): method id -> task -> (GS, FGS, Steps).
+PAPER_TABLE_I = {
+    "fixed-view": ("AffordGrasp", {"mug-pour": (28, 27, 0), "knife-cut": (36, 21, 0), "scissors-cut": (29, 19, 0),
+                                   "average": (31.0, 22.3, 0)}),
+    "recon-nbv": ("Recon. NBV", {"mug-pour": (53, 53, 4.31), "knife-cut": (65, 59, 4.10),
+                                 "scissors-cut": (55, 50, 3.19), "average": (57.7, 54.0, 3.87)}),
+    "semantic-nbv": ("Semantic NBV", {"mug-pour": (34, 33, 0.49), "knife-cut": (73, 48, 0.37),
+                                      "scissors-cut": (45, 39, 0.32), "average": (50.7, 40.0, 0.39)}),
+    "atap-no-active": ("w/o Active Perception", {"mug-pour": (45, 42, 0), "knife-cut": (67, 56, 0),
+                                                 "scissors-cut": (34, 27, 0), "average": (48.7, 41.7, 0)}),
+    "atap-single-hyp": ("w/o Multi-hypothesis", {"mug-pour": (66, 63, 2.94), "knife-cut": (60, 56, 0.85),
+                                                 "scissors-cut": (60, 60, 2.04), "average": (62.0, 59.7, 1.94)}),
+    "atap": ("ATAP", {"mug-pour": (80, 68, 2.43), "knife-cut": (69, 65, 0.63), "scissors-cut": (69, 66, 1.90),
+                      "average": (72.7, 66.3, 1.65)}),
+}
+#: The paper's Table II (85 high-occlusion scenes): method id -> (FGS %, Steps).
+PAPER_TABLE_II = {"atap-single-hyp": (48.24, 3.14), "atap": (56.47, 2.51)}
+
+RULES = ("Counting: rows whose scene could not be built are excluded (listed as scene errors); episodes that "
+         "raised or lost their worker after retries count as failures (GS = FGS = 0) and are included in n and "
+         "in *errors*; Steps is the mean over episodes that ran.")
+
+
+# ---------------------------------------------------------------------------------------- statistics
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval (lo, hi) of a proportion k/n as fractions; (nan, nan) for n = 0."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _pct(x: float) -> str:
+    return "–" if x != x else f"{100.0 * x:.1f}"
+
+
+def _num(x: float | None, nd: int = 2) -> str:
+    return "–" if x is None or x != x else f"{x:.{nd}f}"
+
+
+def _mean(xs) -> float:
+    xs = [x for x in xs if x is not None]
+    return sum(xs) / len(xs) if xs else float("nan")
+
+
+def _median(xs) -> float:
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else float("nan")
+
+
+class Cell:
+    """Counts of one (method, task) or any group of rows."""
+
+    def __init__(self, rows: list[dict]):
+        scene_rows = [r for r in rows if not is_scene_error(r)]
+        self.rows = scene_rows
+        self.n = len(scene_rows)
+        self.gs = sum(bool(r.get("gs")) for r in scene_rows)
+        self.fgs = sum(bool(r.get("fgs")) for r in scene_rows)
+        self.errors = sum(r.get("status") != "ok" for r in scene_rows)
+        self.scene_errors = len(rows) - self.n
+        self.steps = _mean(r.get("steps") for r in scene_rows)
+
+    @property
+    def gs_rate(self) -> float:
+        return self.gs / self.n if self.n else float("nan")
+
+    @property
+    def fgs_rate(self) -> float:
+        return self.fgs / self.n if self.n else float("nan")
+
+    @property
+    def fgs_ci(self) -> tuple[float, float]:
+        return wilson(self.fgs, self.n)
+
+
+def is_scene_error(row: dict) -> bool:
+    return row.get("status") != "ok" and (row.get("error") or {}).get("where") == "scene"
+
+
+# ---------------------------------------------------------------------------------------- loading
+def load_rows(results_dir: str | Path) -> list[dict]:
+    """Rows of results_dir/results.jsonl sorted by key, each with a "variant" label added: the method
+    id, plus "@config_hash" (and objects sha) when the file holds several configs of that method."""
+    res = read_results(Path(results_dir) / RESULTS_FILE)
+    rows = [dict(res.rows[k]) for k in sorted(res.rows)]
+    configs = defaultdict(set)
+    for r in rows:
+        configs[r["method"]].add((r.get("config_hash"), r.get("objects_sha")))
+    for r in rows:
+        v = r["method"]
+        if len(configs[v]) > 1:
+            v += f" @{r.get('config_hash')}" + (f"/{r['objects_sha']}" if r.get("objects_sha") else "")
+        r["variant"] = v
+    return rows
+
+
+def _order(values, preferred) -> list:
+    values = set(values)
+    first = [p for p in preferred if p in values]
+    return first + sorted(values - set(first))
+
+
+def variant_order(rows: list[dict]) -> list[str]:
+    base = {r["variant"]: r["method"] for r in rows}
+    methods = _order(base.values(), METHOD_ORDER)
+    return sorted(base, key=lambda v: (methods.index(base[v]), v))
+
+
+def task_order(rows: list[dict]) -> list[str]:
+    return _order((r["task"] for r in rows), TASK_ORDER)
+
+
+def _group(rows, *fields) -> dict:
+    out = defaultdict(list)
+    for r in rows:
+        out[tuple(r.get(f) for f in fields) if len(fields) > 1 else r.get(fields[0])].append(r)
+    return out
+
+
+def _header(rows: list[dict], results_dir) -> str:
+    n_ok = sum(r.get("status") == "ok" for r in rows)
+    hashes = sorted({r.get("config_hash") for r in rows})
+    return (f"results: `{results_dir}` — {len(rows)} rows ({n_ok} ok, {len(rows) - n_ok} error); "
+            f"config hash(es): {', '.join(f'`{h}`' for h in hashes)}\n")
+
+
+def _md_table(header: list[str], body: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------- Table I
+def table_i(rows: list[dict]) -> list[dict]:
+    """Per variant: per task and "average" dicts of n, gs, fgs, fgs_ci, steps, errors (rates as fractions)."""
+    tasks = task_order(rows)
+    by = _group(rows, "variant", "task")
+    out = []
+    for v in variant_order(rows):
+        entry = {"variant": v, "tasks": {}}
+        cells = []
+        for t in tasks:
+            c = Cell(by.get((v, t), []))
+            cells.append(c)
+            entry["tasks"][t] = {"n": c.n, "gs": c.gs_rate, "fgs": c.fgs_rate, "fgs_k": c.fgs, "fgs_ci": c.fgs_ci,
+                                 "steps": c.steps, "errors": c.errors, "scene_errors": c.scene_errors}
+        present = [c for c in cells if c.n]
+        k, n = sum(c.fgs for c in present), sum(c.n for c in present)
+        entry["average"] = {"n": n, "gs": _mean(c.gs_rate for c in present), "fgs": _mean(c.fgs_rate for c in present),
+                            "fgs_k": k, "fgs_ci": wilson(k, n), "steps": _mean(c.steps for c in present),
+                            "errors": sum(c.errors for c in cells), "scene_errors": sum(c.scene_errors for c in cells)}
+        out.append(entry)
+    return out
+
+
+def write_table(rows: list[dict], out: Path, results_dir) -> list[Path]:
+    tasks = task_order(rows)
+    table = table_i(rows)
+    cols = tasks + ["average"]
+    header = ["Method"]
+    for t in cols:
+        name = "Average" if t == "average" else t
+        header += [f"{name} GS", f"{name} FGS [95% CI]", f"{name} Steps", f"{name} n"]
+    header += ["errors"]
+    body = []
+    for e in table:
+        line = [f"`{e['variant']}`"]
+        for t in cols:
+            c = e["tasks"][t] if t != "average" else e["average"]
+            lo, hi = c["fgs_ci"]
+            line += [_pct(c["gs"]), f"{_pct(c['fgs'])} [{_pct(lo)}, {_pct(hi)}]", _num(c["steps"]), str(c["n"])]
+        a = e["average"]
+        line.append(str(a["errors"]) + (f" (+{a['scene_errors']} scene)" if a["scene_errors"] else ""))
+        body.append(line)
+    md = ["# Simulation results (Table I layout)\n", _header(rows, results_dir),
+          "GS / FGS in %, FGS with its 95% Wilson interval; Steps = mean viewpoint adjustments after the initial "
+          "view; n = scenes. Average = mean of the per-task values (n total, interval on the pooled counts).\n",
+          RULES + "\n", _md_table(header, body)]
+    md.append(_errors_section(rows))
+    md.append(_paper_table(tasks))
+    p_md = out / "table.md"
+    p_md.write_text("\n".join(md))
+
+    p_csv = out / "table.csv"
+    with open(p_csv, "w", newline="") as f:
+        w = csv.writer(f)
+        head = ["method"]
+        for t in cols:
+            head += [f"{t}_{k}" for k in ("n", "gs", "fgs", "fgs_ci_low", "fgs_ci_high", "steps", "errors", "scene_errors")]
+        w.writerow(head)
+        for e in table:
+            line = [e["variant"]]
+            for t in cols:
+                c = e["tasks"][t] if t != "average" else e["average"]
+                lo, hi = c["fgs_ci"]
+                line += [c["n"], _csvnum(100 * c["gs"]), _csvnum(100 * c["fgs"]), _csvnum(100 * lo), _csvnum(100 * hi),
+                         _csvnum(c["steps"], 3), c["errors"], c["scene_errors"]]
+            w.writerow(line)
+    return [p_md, p_csv]
+
+
+def _csvnum(x: float, nd: int = 2) -> str:
+    return "" if x != x else f"{x:.{nd}f}"
+
+
+def _errors_section(rows: list[dict]) -> str:
+    errs = [r for r in rows if r.get("status") != "ok"]
+    if not errs:
+        return "Errors: none.\n"
+    counts = Counter(((r.get("error") or {}).get("where", "?"), (r.get("error") or {}).get("type", "?"), r["variant"])
+                     for r in errs)
+    body = [[w, t, f"`{v}`", str(n)] for (w, t, v), n in sorted(counts.items())]
+    first = {}
+    for r in errs:
+        e = r.get("error") or {}
+        first.setdefault((e.get("where"), e.get("type")), (r["key"], str(e.get("message", ""))[:160]))
+    ex = "\n".join(f"- {w} / {t}: e.g. `{k}`: {m}" for (w, t), (k, m) in sorted(first.items(), key=str))
+    return f"## Errors ({len(errs)} rows)\n\n" + _md_table(["where", "type", "method", "rows"], body) + "\n" + ex + "\n"
+
+
+def _paper_table(tasks: list[str]) -> str:
+    cols = [t for t in TASK_ORDER if t in tasks] or list(TASK_ORDER)
+    header = ["Paper method (our id)"] + [f"{t} GS / FGS / Steps" for t in cols] + ["Average GS / FGS / Steps"]
+    body = []
+    for mid, (name, vals) in PAPER_TABLE_I.items():
+        body.append([f"{name} (`{mid}`)"] + [" / ".join(f"{x:g}" for x in vals[t]) for t in cols + ["average"]])
+    return ("## The paper's Table I, for comparison\n\nManiSkill3, 100 scenes per task, GPT-4o / Grounding DINO + "
+            "SAM2 / SAM 3D / GEAL / AnyGrasp (our simulator and substitutes differ; see docs).\n\n"
+            + _md_table(header, body))
+
+
+# ---------------------------------------------------------------------------------------- occlusion
+def occlusion_table(rows: list[dict]) -> dict:
+    """variant -> bin -> Cell (rows with a known o_aff bin)."""
+    by = _group([r for r in rows if r.get("o_aff_bin")], "variant", "o_aff_bin")
+    return {v: {b: Cell(by.get((v, b), [])) for b in BINS} for v in variant_order(rows)}
+
+
+def write_occlusion(rows: list[dict], out: Path, results_dir) -> list[Path]:
+    table = occlusion_table(rows)
+    scenes = {b: len({(r["task"], r["seed"]) for r in rows if r.get("o_aff_bin") == b}) for b in BINS}
+    header = ["Method"] + [f"{b} (FGS %, k/n)" for b in BINS]
+    body = [[f"`{v}`"] + [f"{_pct(c.fgs_rate)} ({c.fgs}/{c.n})" for c in (cells[b] for b in BINS)]
+            for v, cells in table.items()]
+    md = ["# FGS by initial affordance occlusion\n", _header(rows, results_dir),
+          "Bins of o_aff = 1 − V_full / V_ref (initial view): low [0, 0.3), moderate [0.3, 0.6), high [0.6, 1]. "
+          f"Scenes per bin: {', '.join(f'{b} {scenes[b]}' for b in BINS)}.\n", RULES + "\n", _md_table(header, body)]
+    p_md = out / "occlusion.md"
+    p_md.write_text("\n".join(md))
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    variants = list(table)
+    fig, ax = plt.subplots(figsize=(max(5.0, 2.0 + 0.6 * len(variants)), 3.6), dpi=120)
+    width = 0.8 / max(len(variants), 1)
+    for i, v in enumerate(variants):
+        xs, ys, lo, hi = [], [], [], []
+        for j, b in enumerate(BINS):
+            c = table[v][b]
+            if not c.n:
+                continue
+            l, h = c.fgs_ci
+            xs.append(j - 0.4 + (i + 0.5) * width)
+            ys.append(100 * c.fgs_rate)
+            lo.append(100 * (c.fgs_rate - l))
+            hi.append(100 * (h - c.fgs_rate))
+        ax.bar(xs, ys, width=width * 0.95, label=v, yerr=[lo, hi], capsize=2, error_kw={"lw": 0.8})
+    ax.set_xticks(range(len(BINS)), [f"{b}\n({scenes[b]} scenes)" for b in BINS])
+    ax.set_ylabel("FGS (%)")
+    ax.set_ylim(0, 105)
+    ax.set_title("FGS by initial affordance occlusion (95% Wilson CI)", fontsize=9)
+    ax.legend(fontsize=7, ncol=min(4, max(len(variants), 1)), frameon=False, loc="upper center",
+              bbox_to_anchor=(0.5, -0.2))
+    p_png = out / "occlusion.png"
+    fig.savefig(p_png, bbox_inches="tight")
+    plt.close(fig)
+    return [p_md, p_png]
+
+
+# ---------------------------------------------------------------------------------------- Table II
+def ablation_high_occlusion(rows: list[dict]) -> tuple[list[tuple[str, Cell]], set]:
+    """(variant, Cell) for atap / atap-single-hyp / atap-no-active on the high-o_aff scenes that all of
+    the present compared variants have (paired), and that scene set."""
+    variants = [v for v in variant_order(rows) if any(r["variant"] == v and r["method"] in ABLATION_METHODS
+                                                      for r in rows)]
+    high = [r for r in rows if r.get("o_aff_bin") == "high" and not is_scene_error(r) and r["variant"] in variants]
+    by_v = _group(high, "variant")
+    sets = [{(r["task"], r["seed"]) for r in by_v.get(v, [])} for v in variants]
+    common = set.intersection(*sets) if sets else set()
+    return [(v, Cell([r for r in by_v.get(v, []) if (r["task"], r["seed"]) in common])) for v in variants], common
+
+
+def write_ablation(rows: list[dict], out: Path, results_dir) -> list[Path]:
+    cells, common = ablation_high_occlusion(rows)
+    per_task = Counter(t for t, _ in common)
+    body = []
+    for v, c in cells:
+        lo, hi = c.fgs_ci
+        body.append([f"`{v}`", f"{_pct(c.fgs_rate)}", f"[{_pct(lo)}, {_pct(hi)}]", _num(c.steps), str(c.n),
+                     str(c.errors)])
+    paper = "; ".join(f"`{m}` {f:.2f}% / {s:.2f} steps" for m, (f, s) in PAPER_TABLE_II.items())
+    md = ["# Multi-hypothesis ablation on high-occlusion scenes (Table II layout)\n", _header(rows, results_dir),
+          f"Scenes with initial o_aff ≥ 0.6 that every compared method ran: {len(common)} "
+          f"({', '.join(f'{t} {per_task[t]}' for t in _order(per_task, TASK_ORDER)) or 'none'}).\n",
+          RULES + "\n",
+          _md_table(["Method", "FGS %", "95% CI", "Steps", "n", "errors"], body) if cells else
+          "No rows of atap / atap-single-hyp / atap-no-active.\n",
+          f"\nPaper (Table II, 85 scenes, ManiSkill3): {paper}.\n"]
+    p = out / "ablation_high_occlusion.md"
+    p.write_text("\n".join(md))
+    return [p]
+
+
+# ---------------------------------------------------------------------------------------- failure flow
+def failure_flow(rows: list[dict]) -> dict:
+    """variant -> {"n", "fgs", stage counts..., "error", "other"} over scene rows."""
+    out = {}
+    for v, vrows in sorted(_group(rows, "variant").items(), key=lambda kv: variant_order(rows).index(kv[0])):
+        c = Cell(vrows)
+        counts = {"n": c.n, "fgs": c.fgs, "error": c.errors, **{s: 0 for s in FAILURE_STAGES}, "other": 0}
+        for r in c.rows:
+            if r.get("status") != "ok" or r.get("fgs"):
+                continue
+            s = r.get("failure_stage")
+            counts[s if s in FAILURE_STAGES else "other"] += 1
+        out[v] = counts
+    return out
+
+
+def write_failure_flow(rows: list[dict], out: Path, results_dir) -> list[Path]:
+    flow = failure_flow(rows)
+    header = ["Method", "n", "FGS"] + [STAGE_LABELS[s] for s in FAILURE_STAGES] + ["error", "other"]
+    body = [[f"`{v}`", str(c["n"]), str(c["fgs"])] + [str(c[s]) for s in FAILURE_STAGES] + [str(c["error"]),
+                                                                                          str(c["other"])]
+            for v, c in flow.items()]
+    # survivors after each stage
+    fheader = ["Method", "episodes", "ran (no error)"] + [f"past {STAGE_LABELS[s]}" for s in FAILURE_STAGES]
+    fbody = []
+    for v, c in flow.items():
+        alive = c["n"] - c["error"]
+        line = [f"`{v}`", str(c["n"]), str(alive)]
+        for s in FAILURE_STAGES:
+            alive -= c[s]
+            line.append(str(alive))
+        fbody.append(line)
+    reasons = []
+    by_v = _group([r for r in rows if r.get("status") == "ok" and not r.get("fgs")], "variant")
+    for v in flow:
+        cnt = Counter((r.get("failure_stage"), str(r.get("failure_reason", ""))[:100]) for r in by_v.get(v, []))
+        top = sorted(cnt.items(), key=lambda kv: (-kv[1], str(kv[0])))[:4]
+        if top:
+            reasons.append(f"- `{v}`: " + "; ".join(f"{STAGE_LABELS.get(s, s)}: {reason} ({n})" for (s, reason), n in top))
+    md = ["# Failure flow (paper Sec. V.D)\n", _header(rows, results_dir),
+          "Each unsuccessful episode (no FGS) is assigned to the first stage that went wrong, judged with GT: "
+          "target localisation (perception failed), affordance prediction (predicted affordance not on the GT "
+          "part), grasp selection (no grasp, or grasp off the GT affordance), grasp execution (an on-affordance "
+          "grasp that failed physically). *error*: the episode raised / its worker was lost (after retries).\n",
+          RULES + "\n", "## Counts by stage\n", _md_table(header, body),
+          "\n## Flow (episodes remaining after each stage; the last column equals FGS)\n", _md_table(fheader, fbody),
+          "\n## Most frequent failure reasons\n", "\n".join(reasons) + "\n"]
+    p = out / "failure_flow.md"
+    p.write_text("\n".join(md))
+    return [p]
+
+
+# ---------------------------------------------------------------------------------------- compute
+def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
+    ran = [r for r in rows if (r.get("timings") or {}).get("episode") is not None]
+    stages = sorted({k for r in ran for k in r["timings"] if k.startswith("stage.")})
+    header = ["Method", "episodes", "median episode s", "mean episode s", "median scene s", "median loop s",
+              "median execution s"] + [f"median {s[6:]} s" for s in stages] + ["episodes/min per worker"]
+    body = []
+    total_mean = 0.0
+    by_v = _group(ran, "variant")
+    for v in variant_order(rows):
+        rs = by_v.get(v, [])
+        t = lambda k: [r["timings"].get(k) for r in rs]  # noqa: E731
+        mean_ep = _mean(t("episode"))
+        if mean_ep == mean_ep:
+            total_mean += mean_ep
+        body.append([f"`{v}`", str(len(rs)), _num(_median(t("episode"))), _num(mean_ep), _num(_median(t("scene"))),
+                     _num(_median(t("loop"))), _num(_median(t("execution")))] + [_num(_median(t(s)), 3) for s in stages]
+                    + [_num(60.0 / mean_ep if mean_ep and mean_ep == mean_ep else float("nan"), 1)])
+    runs = read_runs(results_dir)
+    rbody = [[str(r.get("started_at")), str(r.get("executor")), str(r.get("workers")), str(r.get("ran")),
+              str(r.get("skipped")), _num(r.get("wall_s"), 1), _num(r.get("episodes_per_min"), 2),
+              "yes" if r.get("complete") else "no"] for r in runs]
+    total_ran = sum(int(r.get("ran") or 0) for r in runs)
+    total_wall = sum(float(r.get("wall_s") or 0.0) for r in runs)
+    n_methods = len(variant_order(rows))
+    md = ["# Compute\n", _header(rows, results_dir),
+          "Per-episode wall times measured inside the worker (seconds): scene = sample_scene, loop = the "
+          "perception/planning loop, execution = simulated grasp, stage.* = the planner's stage timers summed "
+          "over the episode's steps. Rows without timings (lost workers) are left out.\n",
+          _md_table(header, body),
+          "\n## Runs (runs.jsonl: one line per `atap bench` invocation)\n",
+          _md_table(["started (UTC)", "executor", "workers", "ran", "skipped", "wall s", "episodes/min", "complete"],
+                    rbody) if rbody else "No runs.jsonl records.\n",
+          f"\nAll runs: {total_ran} episodes in {total_wall:.0f} s wall"
+          + (f" = {60.0 * total_ran / total_wall:.2f} episodes/min.\n" if total_wall > 0 else ".\n"),
+          f"Worker time for 300 scenes × these {n_methods} methods ≈ {300 * total_mean / 3600:.2f} h "
+          "(divide by the number of workers for the wall time).\n"]
+    p = out / "compute.md"
+    p.write_text("\n".join(md))
+    return [p]
+
+
+# ---------------------------------------------------------------------------------------- entry
+def write_report(results_dir: str | Path) -> list[Path]:
+    """Write every report file into ``results_dir``; returns their paths."""
+    from atap.errors import ConfigError
+
+    out = Path(results_dir)
+    if not (out / RESULTS_FILE).exists():
+        raise ConfigError(f"no {RESULTS_FILE} in {str(out)!r}; run `atap bench --out {out}` first")
+    rows = load_rows(out)
+    if not rows:
+        raise ConfigError(f"{out / RESULTS_FILE} holds no complete rows")
+    written = []
+    written += write_table(rows, out, results_dir)
+    written += write_occlusion(rows, out, results_dir)
+    written += write_ablation(rows, out, results_dir)
+    written += write_failure_flow(rows, out, results_dir)
+    written += write_compute(rows, out, results_dir)
+    return written

@@ -1,0 +1,137 @@
+"""`atap report` on a hand-written results file: Table I numbers, Wilson CIs, occlusion bins, Table II
+pairing, failure flow, compute, error rows counted and shown."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+from PIL import Image
+
+from atap.cli import main as cli_main
+from atap.eval.report import FAILURE_STAGES, load_rows, wilson, write_report
+from atap.eval.results import RESULTS_FILE, RUNS_FILE, dumps_row
+
+H = "cfg0000000"
+
+
+def _row(task, seed, method, fgs=False, gs=True, steps=0, o_aff=None, stage=None, status="ok", where=None,
+         episode_s=None, config_hash=H):
+    from atap.sim.gt_visibility import o_aff_bin
+
+    row = {"schema": 1, "key": f"{task}/{seed}/{method}/{config_hash}", "status": status, "task": task, "seed": seed,
+           "method": method, "config": {}, "config_hash": config_hash, "objects": None, "objects_sha": None,
+           "gs": bool(gs and status == "ok"), "fgs": bool(fgs and status == "ok"),
+           "steps": steps if status == "ok" else None, "o_aff": o_aff,
+           "o_aff_bin": o_aff_bin(o_aff) if o_aff is not None else None,
+           "failure_stage": None if fgs or status != "ok" else stage,
+           "failure_reason": "ok" if fgs else f"{stage} reason", "error": None,
+           "timings": {"episode": episode_s, "scene": 0.5, "loop": 0.25, "execution": 0.125,
+                       "stage.registration": episode_s / 10} if episode_s else {},
+           "runtime": {"executor": "local", "attempts": 1}}
+    if status != "ok":
+        row["error"] = {"type": "RuntimeError", "message": f"failed in {where}", "traceback": "", "where": where}
+    return row
+
+
+ROWS = [
+    # atap, mug: FGS 2/3, GS 3/3, steps 1,2,3; one scene per o_aff bin
+    _row("mug-pour", 0, "atap", fgs=True, steps=1, o_aff=0.1, episode_s=1.0),
+    _row("mug-pour", 1, "atap", fgs=True, steps=2, o_aff=0.5, episode_s=2.0),
+    _row("mug-pour", 2, "atap", fgs=False, steps=3, o_aff=0.9, stage="grasp_execution", episode_s=3.0),
+    # atap, knife: FGS 1/3 (an episode error counts as a failure), a scene error is not a scene
+    _row("knife-cut", 0, "atap", fgs=True, steps=2, o_aff=0.7, episode_s=4.0),
+    _row("knife-cut", 1, "atap", fgs=False, steps=4, o_aff=0.8, stage="affordance_prediction", episode_s=5.0),
+    _row("knife-cut", 2, "atap", status="error", where="episode", o_aff=0.65),
+    _row("knife-cut", 3, "atap", status="error", where="scene"),
+    # atap-single-hyp on three of atap's four high-occlusion scenes, FGS 0/3
+    _row("mug-pour", 2, "atap-single-hyp", fgs=False, steps=4, o_aff=0.9, stage="affordance_prediction", episode_s=2.0),
+    _row("knife-cut", 0, "atap-single-hyp", fgs=False, steps=5, o_aff=0.7, stage="grasp_selection", episode_s=2.0),
+    _row("knife-cut", 1, "atap-single-hyp", fgs=False, steps=3, o_aff=0.8, stage="grasp_selection", episode_s=2.0),
+]
+
+
+@pytest.fixture()
+def results(tmp_path):
+    lines = [dumps_row(r) for r in ROWS]
+    lines.insert(3, lines[3][:40])            # a torn line (killed writer) is ignored
+    (tmp_path / RESULTS_FILE).write_text("\n".join(lines) + "\n")
+    (tmp_path / RUNS_FILE).write_text(json.dumps({"started_at": "t0", "executor": "local", "workers": 2, "ran": 10,
+                                                  "skipped": 0, "wall_s": 60.0, "episodes_per_min": 10.0,
+                                                  "complete": True}) + "\n")
+    return tmp_path
+
+
+def test_wilson_interval():
+    lo, hi = wilson(2, 3)
+    assert lo == pytest.approx(0.20766, abs=1e-5) and hi == pytest.approx(0.93851, abs=1e-5)
+    assert wilson(0, 2)[0] == 0.0 and wilson(1, 1)[1] == 1.0
+    assert all(x != x for x in wilson(0, 0))
+
+
+def test_report_tables_and_plot(results):
+    assert cli_main(["report", str(results)]) == 0
+    names = {p.name for p in results.iterdir()}
+    assert {"table.md", "table.csv", "occlusion.md", "occlusion.png", "ablation_high_occlusion.md",
+            "failure_flow.md", "compute.md"} <= names
+
+    table = (results / "table.md").read_text()
+    atap_line = next(line for line in table.splitlines() if line.startswith("| `atap` |"))
+    cells = [c.strip() for c in atap_line.strip("|").split("|")]
+    # method | mug GS FGS Steps n | knife GS FGS Steps n | avg GS FGS Steps n | errors
+    assert cells[1:5] == ["100.0", "66.7 [20.8, 93.9]", "2.00", "3"]
+    assert cells[5:9] == ["66.7", "33.3 [6.1, 79.2]", "3.00", "3"]
+    assert cells[9:13] == ["83.3", "50.0 [18.8, 81.2]", "2.50", "6"]
+    assert cells[13] == "1 (+1 scene)"
+    assert table.index("`atap-single-hyp`") < table.index("| `atap` |")       # paper order, not file order
+    assert "## Errors (2 rows)" in table and "failed in scene" in table
+    assert "The paper's Table I" in table and "72.7 / 66.3 / 1.65" in table
+
+    with open(results / "table.csv") as f:
+        rows = {r["method"]: r for r in csv.DictReader(f)}
+    a = rows["atap"]
+    assert (a["mug-pour_n"], a["mug-pour_fgs"], a["mug-pour_fgs_ci_low"], a["mug-pour_fgs_ci_high"]) == \
+        ("3", "66.67", "20.77", "93.85")
+    assert (a["knife-cut_errors"], a["knife-cut_scene_errors"], a["average_gs"], a["average_steps"]) == \
+        ("1", "1", "83.33", "2.500")
+    assert rows["atap-single-hyp"]["knife-cut_fgs"] == "0.00" and rows["atap-single-hyp"]["mug-pour_n"] == "1"
+
+    occ = (results / "occlusion.md").read_text()
+    atap_occ = next(line for line in occ.splitlines() if line.startswith("| `atap` |"))
+    assert atap_occ == "| `atap` | 100.0 (1/1) | 100.0 (1/1) | 25.0 (1/4) |"
+    assert "Scenes per bin: low 1, moderate 1, high 4." in occ
+    with Image.open(results / "occlusion.png") as im:
+        assert im.format == "PNG" and im.size[0] > 300 and im.size[1] > 200
+
+    abl = (results / "ablation_high_occlusion.md").read_text()
+    assert "every compared method ran: 3 (mug-pour 1, knife-cut 2)" in abl
+    assert "| `atap` | 33.3 | [6.1, 79.2] | 3.00 | 3 | 0 |" in abl
+    assert "| `atap-single-hyp` | 0.0 | [0.0, 56.1] | 4.00 | 3 | 0 |" in abl
+    assert "56.47%" in abl
+
+    flow = (results / "failure_flow.md").read_text()
+    assert "| `atap` | 6 | 3 | 0 | 1 | 0 | 1 | 1 | 0 |" in flow
+    assert "| `atap` | 6 | 5 | 5 | 4 | 4 | 3 |" in flow
+    assert "| `atap-single-hyp` | 3 | 0 | 0 | 1 | 2 | 0 | 0 | 0 |" in flow
+
+    comp = (results / "compute.md").read_text()
+    comp_atap = next(line for line in comp.splitlines() if line.startswith("| `atap` |"))
+    assert comp_atap.startswith("| `atap` | 5 | 3.00 | 3.00 | 0.50 | 0.25 | 0.12 | 0.300 |")
+    assert comp_atap.endswith("| 20.0 |")
+    assert "10 episodes in 60 s wall = 10.00 episodes/min" in comp
+
+
+def test_variants_split_by_config_hash(tmp_path):
+    rows = [_row("mug-pour", 0, "atap", fgs=True, o_aff=0.1), _row("mug-pour", 0, "atap", o_aff=0.1, config_hash="cfg1111111")]
+    (tmp_path / RESULTS_FILE).write_text("".join(dumps_row(r) + "\n" for r in rows))
+    assert sorted(r["variant"] for r in load_rows(tmp_path)) == ["atap @cfg0000000", "atap @cfg1111111"]
+    write_report(tmp_path)
+    assert "`atap @cfg1111111` | 100.0 | 0.0 [0.0, 79.3]" in (tmp_path / "table.md").read_text()
+
+
+def test_report_errors_and_stage_names(tmp_path):
+    from atap.episode.sim_episode import FAILURE_STAGES as EPISODE_STAGES
+
+    assert FAILURE_STAGES == EPISODE_STAGES
+    assert cli_main(["report", str(tmp_path / "missing")]) == 2
