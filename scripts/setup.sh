@@ -20,10 +20,11 @@ if [ ! -x .venv/bin/python ]; then
   "$PYTHON" -m venv .venv
 fi
 STAMP=.venv/.atap-installed
-if [ ! -f "$STAMP" ] || [ requirements.lock -nt "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ]; then
-  echo "[setup] installing pinned dependencies (requirements.lock)"
+if [ ! -f "$STAMP" ] || [ requirements.lock -nt "$STAMP" ] || [ requirements-bench.lock -nt "$STAMP" ] \
+   || [ pyproject.toml -nt "$STAMP" ]; then
+  echo "[setup] installing pinned dependencies (requirements.lock, requirements-bench.lock: Ray)"
   .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -r requirements.lock
+  .venv/bin/python -m pip install -q -r requirements.lock -r requirements-bench.lock
   .venv/bin/python -m pip install -q --no-deps -e .
   touch "$STAMP"
 fi

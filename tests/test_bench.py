@@ -73,6 +73,7 @@ def test_plan_validates_and_keys_include_config_hash():
     with pytest.raises(ConfigError):
         plan_episodes(["juggle"], [0], ["atap"])
     assert cli_main(["bench", "--tasks", "knife-cut", "--seeds", "0", "--methods", "nope", "--out", "/tmp/x"]) == 2
+    assert cli_main(["bench", "--tasks", "knife-cut", "--seeds", "0", "--set", "planner.nope=1", "--out", "/tmp/x"]) == 2
 
 
 def test_objects_file_is_part_of_the_key(tmp_path):
@@ -244,5 +245,6 @@ def test_ray_cluster_gives_the_same_rows_as_local(killed_and_resumed, tmp_path):
     remote = read_results(tmp_path / RESULTS_FILE).rows
     assert sorted(local) == sorted(remote)
     for k in local:
-        assert dumps_row(strip_nondeterministic(remote[k])) == dumps_row(strip_nondeterministic(local[k])), k
+        a, b = strip_nondeterministic(local[k]), strip_nondeterministic(remote[k])
+        assert dumps_row(a) == dumps_row(b), (k, sorted(f for f in set(a) | set(b) if a.get(f) != b.get(f)))
     assert {r["runtime"]["executor"] for r in remote.values()} == {"ray"}

@@ -418,7 +418,9 @@ def write_failure_flow(rows: list[dict], out: Path, results_dir) -> list[Path]:
 
 # ---------------------------------------------------------------------------------------- compute
 def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
-    ran = [r for r in rows if (r.get("timings") or {}).get("episode") is not None]
+    timed = [r for r in rows if (r.get("timings") or {}).get("episode") is not None]
+    ran = [r for r in timed if r.get("status") == "ok"]
+    err_timed = [r for r in timed if r.get("status") != "ok"]
     stages = sorted({k for r in ran for k in r["timings"] if k.startswith("stage.")})
     header = ["Method", "episodes", "median episode s", "mean episode s", "median scene s", "median loop s",
               "median execution s"] + [f"median {s[6:]} s" for s in stages] + ["episodes/min per worker"]
@@ -444,8 +446,11 @@ def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
     md = ["# Compute\n", _header(rows, results_dir),
           "Per-episode wall times measured inside the worker (seconds): scene = sample_scene, loop = the "
           "perception/planning loop, execution = simulated grasp, stage.* = the planner's stage timers summed "
-          "over the episode's steps. Rows without timings (lost workers) are left out.\n",
+          "over the episode's steps. Only episodes that ran (status ok) are in the table; error rows are "
+          "summed below.\n",
           _md_table(header, body),
+          f"\nError rows with timings: {len(err_timed)}, {sum(r['timings']['episode'] for r in err_timed):.1f} s of "
+          "worker time (last attempt only; e.g. scene sampling that found no valid scene).\n",
           "\n## Runs (runs.jsonl: one line per `atap bench` invocation)\n",
           _md_table(["started (UTC)", "executor", "workers", "ran", "skipped", "wall s", "episodes/min", "complete"],
                     rbody) if rbody else "No runs.jsonl records.\n",
