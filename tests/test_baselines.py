@@ -196,16 +196,23 @@ def scenes():
 
     def get(task: str):
         if task not in _SCENES:
-            world, scene = sample_scene(task, SCENE_SEEDS[task])
+            try:
+                world, scene = sample_scene(task, SCENE_SEEDS[task])
+            except RuntimeError as e:     # sampled once: later tests of the task fail fast with the same error
+                _SCENES[task] = e
+                raise
             _SCENES[task] = (world, scene, world.save_state(), world.panda.arm_q())
+        if isinstance(_SCENES[task], Exception):
+            raise RuntimeError(f"scene sampling failed for {task} (see the first failing test): {_SCENES[task]}")
         world, scene, state, q0 = _SCENES[task]
         world.restore_state(state)
         world.panda.set_arm_q(q0)
         return world, scene
 
     yield get
-    for world, *_ in _SCENES.values():
-        world.close()
+    for entry in _SCENES.values():
+        if not isinstance(entry, Exception):
+            entry[0].close()
     _SCENES.clear()
 
 

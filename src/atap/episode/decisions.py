@@ -44,7 +44,9 @@ class GraspDecision:
 
     Q and terms: the paper's Q(g) = λ1 s_AG + λ2 φ_cen + λ3 φ_near and its terms.
     affordance_source: "verified" (A_ver = S^(k*)), "best-hypothesis" (nothing verified: A^(k*)
-    predicted affordance used — a recorded fallback) or "none" (no affordance: grasp quality only).
+    predicted affordance used — a recorded fallback), "none" (no affordance: grasp quality only),
+    or a baseline's own source: "imagined" (atap-no-active), "visible-affordance" / "visible-target"
+    (fixed-view), "grounded" (semantic-nbv), "oracle-gt" (oracle-nbv).
     ok False means no grasp could be selected; ``reason`` says why.
     """
 

@@ -142,8 +142,10 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
         poses = poses or [world.camera_pose()]
     loop_time = time.perf_counter() - t0
     vis = affordance_visibility(world, target, poses)
-    predicted = None
-    if session is not None and session.state is not None and session.state.hypotheses:
+    predicted = None  # the affordance the grasp was ranked with (ATAP: A_ver or its fallback; baselines: theirs)
+    if session is not None and getattr(session, "grasp_affordance", None) is not None and len(session.grasp_affordance):
+        predicted = session.grasp_affordance
+    elif session is not None and session.state is not None and session.state.hypotheses:
         plan = session.last_plan
         predicted = session.state.hypotheses[plan.k_star if plan is not None else 0].affordance_points
     gt_affordance = world.affordance_points_world(target)

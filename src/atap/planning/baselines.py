@@ -27,7 +27,7 @@ within ``label_tol``; no hidden geometry is imagined into the grasp target.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Sequence
 
 import numpy as np
@@ -203,8 +203,6 @@ class NoActivePlanner(ViewPlanner):
     method_id = "atap-no-active"
 
     def __init__(self, cfg: PlannerConfig | None = None) -> None:
-        from dataclasses import replace
-
         super().__init__(replace(PlannerConfig() if cfg is None else cfg, T=0))
 
     def plan(self, hypotheses, weights, frames, boxes, target_centroid, checker, t, **kw) -> PlanDecision:

@@ -71,7 +71,7 @@ class ReconConfig:
     """"unit" (active_grasp: every view costs 1, v* = argmax gain) or "motion" (ATAP's c_move)."""
     cost_weight: float = 1.0
     """Weight of the normalised cost in u(v) = g/Σg − cost_weight · c/Σc."""
-    max_samples: int = 4_000_000
+    max_samples: int = 1_000_000
     """Ray samples evaluated per batch of views (bounds memory, not the result)."""
 
     def __post_init__(self) -> None:
