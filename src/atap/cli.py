@@ -116,7 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("parse", help="map an instruction to a TaskSpec (JSON)")
     s.add_argument("instruction")
-    s.add_argument("--parser", default="keyword", help="task parser id (keyword | chat)")
+    s.add_argument("--parser", default="keyword", help="task parser id (keyword | chat | embedding)")
     s.set_defaults(func=cmd_parse)
 
     scene = sub.add_parser("scene", help="inspect simulated scenes").add_subparsers(dest="scene_cmd", required=True)

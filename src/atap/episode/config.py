@@ -31,7 +31,9 @@ class ATAPConfig:
     mask_provider: str = "sim"
     """Mask provider id: "sim" (simulator segmentation) or "geometric" (plane + clustering, real data)."""
     grasp_generator: str = "antipodal"
-    """Grasp generator id."""
+    """Grasp generator id: "antipodal" (configured by ``antipodal``) or "contact-graspnet" (extra ``cgn``)."""
+    grasp_generator_options: dict = field(default_factory=dict)
+    """Keyword config of a non-antipodal grasp generator (e.g. ContactGraspNetConfig fields)."""
     grasp_completion_radius: float = 0.02
     """Grasp sampling cloud = observed target ∪ the best hypothesis' registered completion points
     within this distance (m) of the affordance used for grasping (0 disables: observed cloud only,

@@ -94,7 +94,9 @@ class Session:
         self.masks.reset()
         self.perception = PerceptionPipeline(config.perception)
         self.view_policy = view_policy if view_policy is not None else ViewPlanner(config.planner)
-        self.grasp_generator = make_grasp_generator(config.grasp_generator, **config.antipodal.to_dict())
+        options = (config.antipodal.to_dict() if config.grasp_generator == "antipodal"
+                   else dict(config.grasp_generator_options))
+        self.grasp_generator = make_grasp_generator(config.grasp_generator, **options)
         self.frames: list[Observation] = []
         self.target_masks: list[np.ndarray] = []
         self.other_masks: list[list[np.ndarray]] = []

@@ -132,8 +132,11 @@ class ContactGraspNetConfig:
     """Fewer finite target points than this raise PerceptionError."""
     device: str = "cpu"
     """torch device of the network ("cpu", "cuda", "cuda:0")."""
-    num_threads: int | None = None
-    """torch.set_num_threads for the forward pass (process-wide, restored after); None leaves it."""
+    num_threads: int | None = 1
+    """torch.set_num_threads for the forward pass (process-wide, restored after); None leaves torch's
+    default. 1 (default): reproducible results and stable timing on a shared 2-core machine, where two
+    OpenMP threads stall whenever one is descheduled (1.3-17 s for the same pass, vs 1.6-1.7 s on one
+    thread); use None (all cores) on a dedicated robot PC."""
 
     def __post_init__(self) -> None:
         if self.input_frame not in INPUT_FRAMES:

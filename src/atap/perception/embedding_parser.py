@@ -93,6 +93,12 @@ def load_sentence_encoder(model_path: str | Path | None = None, device: str = "c
         if model is None:
             from sentence_transformers import SentenceTransformer
 
+            try:  # the "Loading weights" bar of transformers is noise on a CLI / in logs
+                from transformers.utils import logging as hf_logging
+
+                hf_logging.disable_progress_bar()
+            except ImportError:  # pragma: no cover
+                pass
             model = SentenceTransformer(str(path), device=device, local_files_only=True)
             _MODEL_CACHE[key] = model
 
