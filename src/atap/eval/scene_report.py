@@ -11,55 +11,86 @@ from atap.geometry.transforms import look_at
 from atap.sim.gt_visibility import OAFF_BINS, o_aff_bin
 
 
-def third_person_pose(world, target_id: int) -> np.ndarray:
-    """A camera 0.7 m away, in front of and above the target, looking at it (for figures)."""
-    c = world.object_pose(target_id)[:3, 3]
-    return look_at(c + np.array([0.45, -0.35, 0.45]), c)
+def third_person_pose(world, target_id: int, side: float = -1.0, distance: float = 0.55,
+                      elevation_deg: float = 30.0) -> np.ndarray:
+    """A figure camera ``distance`` m from the target, beside it (``side`` -1: from -y, +1: from +y,
+    turned 25° toward the robot) and ``elevation_deg`` above the table, looking at it. Low enough to
+    see under an overhanging occluder, and far enough to show the table's edge and the robot."""
+    c = world.object_pose(target_id)[:3, 3].copy()
+    c[2] = max(c[2], 0.03)
+    az = np.deg2rad(115.0) * (1.0 if side > 0 else -1.0)        # from the side, 25° toward the robot
+    el = np.deg2rad(elevation_deg)
+    eye = c + distance * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    return look_at(eye, c)
 
 
 def save_scene_figure(world, scene, out: str) -> None:
-    """RGB, depth, segmentation and GT affordance overlay from the initial view + a third-person view."""
+    """Initial view (RGB with the GT affordance: green = visible, red = occluded; depth; segmentation)
+    and two third-person views from the target's sides (low, to see under overhangs)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from atap.sim.gt_visibility import _scene_of, visible_points
+
     obs = world.observe()
     aff = world.affordance_points_world(scene.target_id)
     pix, _, inside = project_to_pixels(aff, obs.K, obs.T_base_cam, obs.shape)
-    third = world.render(third_person_pose(world, scene.target_id))
-    fig, ax = plt.subplots(1, 4, figsize=(18, 3.8))
+    vis = visible_points(aff, _scene_of(world, world.object_ids), obs.T_base_cam, obs.K, obs.shape)
+    views = [world.render(third_person_pose(world, scene.target_id, side)) for side in (-1.0, 1.0)]
+    fig, ax = plt.subplots(2, 3, figsize=(15, 7.2))
+    ax = ax.ravel()
     ax[0].imshow(obs.rgb)
-    ax[0].scatter(pix[inside, 1], pix[inside, 0], s=1, c="red", alpha=0.5)
-    ax[0].set_title(f"initial view + GT affordance (o_aff={scene.o_aff:.2f}, {scene.o_aff_bin})")
+    hid = inside & ~vis
+    ax[0].scatter(pix[hid, 1], pix[hid, 0], s=1, c="red", alpha=0.5)
+    ax[0].scatter(pix[vis, 1], pix[vis, 0], s=1, c="lime", alpha=0.5)
+    ax[0].set_title(f"initial view, GT affordance visible/occluded\no_aff={scene.o_aff:.2f} ({scene.o_aff_bin}), "
+                    f"mode {getattr(scene, 'mode', '?')}")
     ax[1].imshow(obs.depth, cmap="viridis")
     ax[1].set_title("depth (m)")
-    ax[2].imshow(obs.sim.segmentation, cmap="tab20")
+    ax[2].imshow(obs.sim.segmentation, cmap="tab20", interpolation="nearest")
     ax[2].set_title(f"segmentation (target id {scene.target_id})")
-    ax[3].imshow(third.rgb)
-    ax[3].set_title("third-person view")
-    for a in ax:
+    for k, (v, side) in enumerate(zip(views, ("-y", "+y"))):
+        ax[3 + k].imshow(v.rgb)
+        ax[3 + k].set_title(f"third-person view from {side}")
+    ax[5].axis("off")
+    summary = scene.summary()
+    ax[5].text(0.0, 1.0, "\n".join(f"{k}: {v}" for k, v in summary.items()), va="top", family="monospace",
+               fontsize=9, transform=ax[5].transAxes)
+    for a in ax[:5]:
         a.axis("off")
     fig.suptitle(f"{scene.task.task_id} seed {scene.seed}: \"{scene.task.instruction}\"")
     fig.tight_layout()
-    fig.savefig(out, dpi=90)
+    fig.savefig(out, dpi=80)
     plt.close(fig)
 
 
 @dataclass
 class OcclusionStats:
-    """o_aff values over seeds of one task, with the paper's bins."""
+    """o_aff values over seeds of one task, with the paper's bins, the occlusion modes, resampling
+    attempts, rejection reasons and sampling times."""
 
     task: str
     seeds: list[int]
     o_aff: list[float]
     attempts: list[int] = field(default_factory=list)
+    modes: list[str] = field(default_factory=list)
+    rejected: dict[str, int] = field(default_factory=dict)
+    seconds: list[float] = field(default_factory=list)
 
     def counts(self) -> dict[str, int]:
         c = {b: 0 for b in OAFF_BINS}
         for v in self.o_aff:
             c[o_aff_bin(v)] += 1
         return c
+
+    def mode_counts(self) -> dict[str, dict[str, int]]:
+        """mode -> {bin: count}."""
+        out: dict[str, dict[str, int]] = {}
+        for m, v in zip(self.modes, self.o_aff):
+            out.setdefault(m, {b: 0 for b in OAFF_BINS})[o_aff_bin(v)] += 1
+        return out
 
     def format(self) -> str:
         n = len(self.o_aff)
@@ -70,24 +101,38 @@ class OcclusionStats:
         for b, k in self.counts().items():
             lo, hi = OAFF_BINS[b]
             lines.append(f"  {b:9s} [{lo:.1f}, {min(hi, 1.0):.1f}{']' if hi > 1 else ')'}: {k:4d}  ({100 * k / max(n, 1):.0f}%)")
+        for m, c in sorted(self.mode_counts().items()):
+            lines.append(f"  mode {m:6s} {sum(c.values()):4d} scenes: " + ", ".join(f"{b} {k}" for b, k in c.items()))
         lines.append(f"  mean o_aff {np.mean(self.o_aff):.3f}; mean resampling attempts {np.mean(self.attempts):.2f}")
+        if self.rejected:
+            lines.append("  rejected draws: " + ", ".join(f"{r} {k}" for r, k in sorted(self.rejected.items())))
+        if self.seconds:
+            lines.append(f"  sampling time {np.mean(self.seconds):.2f} s per scene (max {np.max(self.seconds):.1f} s)")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
         return {"task": self.task, "seeds": self.seeds, "o_aff": self.o_aff, "attempts": self.attempts,
-                "counts": self.counts()}
+                "modes": self.modes, "rejected": self.rejected, "seconds": self.seconds,
+                "counts": self.counts(), "mode_counts": self.mode_counts()}
 
 
 def occlusion_stats(task: str, seeds: list[int], objects_file: str | None = None, progress: bool = True) -> OcclusionStats:
-    """Sample each seed's scene of ``task`` and collect o_aff."""
+    """Sample each seed's scene of ``task`` and collect o_aff, modes, attempts and timings."""
+    import time
+
     from tqdm import tqdm
 
     from atap.sim.scenes import sample_scene
 
     stats = OcclusionStats(task, list(seeds), [], [])
     for seed in tqdm(seeds, desc=f"scenes {task}", disable=not progress):
+        t0 = time.perf_counter()
         world, scene = sample_scene(task, seed, objects_file=objects_file)
+        stats.seconds.append(time.perf_counter() - t0)
         stats.o_aff.append(float(scene.o_aff))
         stats.attempts.append(scene.attempt + 1)
+        stats.modes.append(scene.mode)
+        for r, k in scene.rejected.items():
+            stats.rejected[r] = stats.rejected.get(r, 0) + k
         world.close()
     return stats

@@ -402,15 +402,17 @@ def make_knife(rng: np.random.Generator, n_points: int = N_AFFORDANCE_POINTS) ->
 def make_scissors(rng: np.random.Generator, n_points: int = N_AFFORDANCE_POINTS) -> ObjectModel:
     """Closed scissors lying flat: two finger loops at -x (affordance), blades toward +x.
 
-    Loops: rounded-rectangle rings (superellipse exponent 4) with holes 2.3-2.7 cm (x) by
-    1.5-1.9 cm (y), so a 2 x 1 cm finger passes through; ring width 6-8 mm, thickness (z)
-    6-8 mm; outer size about 3.5-4.3 x 2.7-3.5 cm. Blades 7-10 cm, 1.5-2.5 mm thick each,
+    Loops: rounded-rectangle rings (superellipse exponent 4) with holes 3.5-3.8 cm (x) by
+    2.4-2.6 cm (y) — large-loop (kitchen-shears) handles, big enough for the simulated Panda
+    finger (about 2 cm across at the pad, 1.4-1.9 cm thick) to enter a loop when the hand opens
+    2 cm wider than the ring (grasp execution) and close on its end; ring width 5-6 mm,
+    thickness (z) 6-8 mm; outer size about 4.5-5 x 3.4-3.8 cm. Blades 7-10 cm, 1.5-2.5 mm thick each,
     stacked (lower blade on the table), shanks and a pivot screw join them to the loops.
     ``params["loop_centers"]`` (2, 3): centres of the left (+y) and right loop holes.
     """
-    a_h, b_h = rng.uniform(0.0115, 0.0135), rng.uniform(0.0075, 0.0095)
-    rw, tz = rng.uniform(0.006, 0.008), rng.uniform(0.006, 0.008)
-    gap, Ls = rng.uniform(0.001, 0.004), rng.uniform(0.02, 0.035)
+    a_h, b_h = rng.uniform(0.0175, 0.019), rng.uniform(0.012, 0.013)
+    rw, tz = rng.uniform(0.005, 0.006), rng.uniform(0.006, 0.008)
+    gap, Ls = rng.uniform(0.001, 0.0025), rng.uniform(0.02, 0.035)
     Lb, Wb, tb = rng.uniform(0.07, 0.10), rng.uniform(0.012, 0.018), rng.uniform(0.0015, 0.0025)
     spine = rng.uniform(1.5, 2.5)
 

@@ -7,15 +7,21 @@ random pose (mugs may lie on their side; knives and scissors rest on a 5 cm supp
 Occlusion. The paper's affordances are "occluded by surrounding clutter or the object's own
 pose". Each seed draws one *occlusion mode* (``SceneConfig.mode_weights``, per target category):
 
-* ``"none"``  — clutter is kept off the line of sight camera → affordance (and 6 cm away from it):
-  the affordance is (almost) fully visible from the initial top-down view (low o_aff);
+* ``"none"``  — the affordance faces the initial camera's ground point and the clutter is kept off
+  its sight lines (and 6 cm away from it): fully visible from the initial top-down view (low o_aff);
 * ``"stand"`` — a cake stand (plate of radius 8–11 cm on a central column, 12–18 cm high) stands
-  beside the target with its plate overhanging the affordance: hidden from above, visible (and
-  graspable) from the side, under the plate (high o_aff);
-* ``"pose"``  — mugs only: the mug lies on its side with the handle turned toward the table, so its
-  own body hides the handle from above (own-pose occlusion, moderate to high o_aff);
-* ``"boxes"`` — 1–2 tall boxes / bottles stand next to the affordance (3 cm off), where they hide the
-  most of it (moderate occlusion; strong where the target is far from the image centre).
+  beside the target, its plate overhanging the affordance so that it hides a drawn share (40–100 %)
+  of it from above; the affordance faces the robot and the column stands beside it, so it stays
+  visible and graspable from the side, under the plate (mostly high, some moderate o_aff);
+* ``"pose"``  — mugs only: the handle is turned away from the camera's ground point (the mug at
+  least 15 cm off it, half of them lying on their side with the handle down at the table), so the
+  mug's own body hides it (own-pose occlusion, moderate to high o_aff);
+* ``"boxes"`` — 1–2 tall boxes / bottles stand next to the affordance (3 cm off), each where it
+  hides the most of it (moderate to high where the target is far from the image centre, low near it).
+
+Occluders leave the affordance reachable: the scene is rejected unless the solvability check finds
+a grasp the simulated hand can execute. With the default weights, seeds 0–99 give 33–36 % low,
+16–21 % moderate and 45–51 % high o_aff for each task (``atap scene stats --task T --seeds 0-99``).
 
 The mode is drawn from ``default_rng([seed])`` once per seed; rejected draws are resampled within
 the same mode, so the modes' shares do not depend on which scenes happen to be rejected.
@@ -67,9 +73,9 @@ OCCLUSION_MODES = ("none", "stand", "pose", "boxes")   #: see the module docstri
 
 def _default_mode_weights() -> dict[str, dict[str, float]]:
     return {
-        "mug": {"none": 0.30, "stand": 0.30, "pose": 0.15, "boxes": 0.25},
-        "knife": {"none": 0.30, "stand": 0.45, "boxes": 0.25},
-        "scissors": {"none": 0.30, "stand": 0.45, "boxes": 0.25},
+        "mug": {"none": 0.30, "stand": 0.35, "pose": 0.15, "boxes": 0.20},
+        "knife": {"none": 0.30, "stand": 0.55, "boxes": 0.15},
+        "scissors": {"none": 0.30, "stand": 0.55, "boxes": 0.15},
     }
 
 
@@ -90,7 +96,7 @@ class SceneConfig:
     """Range of the cake stand's plate height (m); raised to clear the target's top by >= 3 cm."""
     stand_radius: tuple[float, float] = (0.08, 0.11)
     """Range of the cake stand's plate radius (m)."""
-    stand_cover: tuple[float, float] = (0.35, 0.9)
+    stand_cover: tuple[float, float] = (0.4, 1.0)
     """The stand is placed to hide between c and c + 0.15 of the affordance points the initial camera
     would see (o_aff's V_ref), c drawn from this range (stands give moderate as well as high o_aff)."""
     keep_out: float = 0.06
@@ -385,13 +391,16 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
     body = [p.visual for p in tm.parts if not p.is_affordance] or [tm.mesh]
     sample = apply(T_tgt, trimesh.sample.sample_surface(trimesh.util.concatenate(body), 400, seed=0)[0])
     tgt_at_plate = _ray_xy_at(sample[sample[:, 2] < h], h, eye)   # the rest of the target, seen past the plate
+    whole = apply(T_tgt, trimesh.sample.sample_surface(tm.mesh, 400, seed=1)[0])
+    whole_at_plate = _ray_xy_at(whole[whole[:, 2] < h], h, eye)
+    pixels = int(np.sum(world.render(world.camera_pose()).sim.segmentation == target_id))
     heading = c_aff[:2] - tgt[:, :2].mean(axis=0)      # target centre → affordance: the hand's way in
     heading = heading / max(np.linalg.norm(heading), 1e-6)
     want = float(rng.uniform(*cfg.stand_cover))        # share of V_ref the stand is to hide
     for _ in range(150):
-        # the plate's centre beside the affordance (70-130° off its heading): the column stays out of
+        # the plate's centre beside the affordance (40-140° off its heading): the column stays out of
         # the way of a hand coming in under the plate from the affordance's open side
-        ang = rng.choice([-1.0, 1.0]) * rng.uniform(np.deg2rad(70), np.deg2rad(130))
+        ang = rng.choice([-1.0, 1.0]) * rng.uniform(np.deg2rad(40), np.deg2rad(140))
         d = np.array([np.cos(ang) * heading[0] - np.sin(ang) * heading[1],
                       np.sin(ang) * heading[0] + np.cos(ang) * heading[1]])
         centre = aff_at_plate.mean(axis=0) + d * rng.uniform(0.3, 1.3) * R
@@ -399,9 +408,12 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
         if not (want - 0.2 <= approx <= want + 0.35) or not placer.free(centre, rb, margin=0.01):
             continue
         seen = np.mean(np.linalg.norm(tgt_at_plate - centre, axis=1) > R + 0.005) if len(tgt_at_plate) else 1.0
+        seen_px = pixels * np.mean(np.linalg.norm(whole_at_plate - centre, axis=1) > R + 0.005)
+        if seen < 0.15 or seen_px < 1.1 * cfg.min_target_pixels:    # the target must stay recognisable
+            continue
         T = make_T(t=np.r_[centre, 0.001])
         hidden = float(np.mean(_hidden(ref, model, T, eye)))
-        if want <= hidden <= want + 0.15 and seen >= 0.2:
+        if want <= hidden <= want + 0.15:
             placer.add(centre, rb)
             return world.add_object(model, T)
     raise SceneRejected("stand_unplaceable")
@@ -454,7 +466,7 @@ def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator,
     return ids
 
 
-def _place_clutter(world: World, models: list[ObjectModel], n_wanted: int, target_id: int,
+def _place_clutter(world: World, models, n_wanted: int, target_id: int,
                    rng: np.random.Generator, placer: _Placer, keep_out: float) -> list[int]:
     """The non-occluding clutter: anywhere free on the table around the workspace, ``keep_out`` from
     the affordance and off its sight lines to the initial camera (so only the designated occluders
@@ -464,7 +476,7 @@ def _place_clutter(world: World, models: list[ObjectModel], n_wanted: int, targe
     tree = cKDTree(aff[:, :2])
     ids = []
     lo, hi = layout.WORKSPACE_MIN[:2] - 0.10, layout.WORKSPACE_MAX[:2] + 0.10
-    for m in models:
+    for m in models:                                   # an iterable of ObjectModels, consumed lazily
         if len(ids) >= n_wanted:
             break
         R = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
@@ -500,47 +512,80 @@ def _diverse(grasps: list, min_dist: float = 0.008, min_angle_deg: float = 25.0)
     return out
 
 
-def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25,
-                         max_feasible: int | None = None, open_margin: float | None = None) -> list:
-    """Collision-free, reachable grasps on the GT affordance (GT meshes; evaluation / oracle only).
+#: Finger width (m) of the hand model behind the GT grasp proposals: the sim Panda finger's extent
+#: across the pad over its last 1.5 cm (1.8–2.1 cm), where it enters a loop. The default planning
+#: model (atap.grasping.gripper.PANDA_HAND) is wider (2.4 cm, the finger's base) plus 2 mm padding:
+#: conservative for noisy clouds, but it can never put a finger through a scissors loop.
+GT_FINGER_WIDTH = 0.020
 
-    Antipodal grasps (:class:`~atap.grasping.antipodal.AntipodalGraspGenerator`, default config) on
-    GT surface samples of the target whose contacts both lie on the GT affordance (within 4 mm of a
-    GT affordance point) and whose centre lies within 1.5 cm of it. The candidates near the affordance (4 cm) are the generator's target cloud, the rest
-    of the target, the other objects and the table its collision cloud. A grasp is feasible when the
-    hand has an IK solution at the grasp pose with the fingers opened as the executor opens them
-    (planned width + ``open_margin``, default GraspExecConfig's) touching nothing — target included —
-    and at the 10 cm pre-grasp. Up to ``max_checked`` candidates (near-duplicates skipped, best
-    quality first) are IK-checked; stops after ``max_feasible`` feasible ones (None: all checked).
-    Returns the feasible GraspCandidates.
+
+def _grasp_pose_clear(world: World, target_id: int, T_hand: np.ndarray, opening: float) -> bool:
+    """IK at the hand pose with the fingers opened to ``opening``: no arm / hand link within the
+    world's arm clearance of the table or another object, and no link penetrating the target by more
+    than 1 mm (the fingers may pass close to it, e.g. through a loop). Joint state is restored."""
+    res = world.solve_hand_pose(T_hand, finger_width=opening, exclude=(target_id,), pos_tol=0.004,
+                                ang_tol_deg=2.0)
+    if not res.ok:
+        return False
+    panda = world.panda
+    saved = panda.snapshot()
+    try:
+        panda.reset_fingers(opening)
+        panda.reset_arm(np.array(res.joints))
+        pts = world.client.getClosestPoints(panda.body, target_id, 0.0)
+        return all(pt[8] >= -0.001 for pt in pts)
+    finally:
+        panda.restore(saved)
+
+
+def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25,
+                         max_feasible: int | None = None) -> list:
+    """Grasps on the GT affordance that the simulated Panda can execute (GT meshes; evaluation /
+    oracle only — the scene sampler's solvability check).
+
+    Proposals: antipodal grasps (:class:`~atap.grasping.antipodal.AntipodalGraspGenerator`, default
+    config but no collision padding and the finger width GT_FINGER_WIDTH) on GT surface samples of
+    the target; the samples within 4 cm of the GT affordance are its target cloud, the rest of the
+    target, the other objects and the table its collision cloud. Kept: both contacts on the GT
+    affordance (within 4 mm of a GT affordance point), the centre within 1.5 cm of it. Verified in
+    the simulator with execute_grasp's settings (GraspExecConfig defaults): at the grasp pose, with
+    the fingers opened as execution opens them (planned width + open_margin), the hand is reachable
+    and clear of everything (see :func:`_grasp_pose_clear`), and
+    :func:`~atap.sim.grasp_exec.check_grasp_motion` finds the pre-grasp, approach and lift paths.
+    Up to ``max_checked`` proposals (best quality first, near-duplicates skipped) are verified;
+    stops after ``max_feasible`` feasible ones (None: all checked). Returns the feasible
+    GraspCandidates.
     """
+    from dataclasses import replace
+
     from atap.grasping.antipodal import AntipodalGraspGenerator
-    from atap.sim.grasp_exec import GraspExecConfig
+    from atap.grasping.config import AntipodalConfig
+    from atap.grasping.gripper import PANDA_HAND
+    from atap.sim.grasp_exec import GraspExecConfig, check_grasp_motion
 
     exec_cfg = GraspExecConfig()
-    margin = exec_cfg.open_margin if open_margin is None else open_margin
     target = _surface_points(world, target_id, 4000, seed)
     aff_pts = world.affordance_points_world(target_id)
     aff = cKDTree(aff_pts)
     near = aff.query(target)[0] <= 0.04
+    if near.sum() < 30:
+        return []
     others = [b for b in world.object_ids if b != target_id]
     scene = [target[~near]] + [_surface_points(world, b, 1500, seed) for b in others]
     c = aff_pts.mean(axis=0)
     gx, gy = np.meshgrid(np.linspace(-0.2, 0.2, 41), np.linspace(-0.2, 0.2, 41))
     scene.append(np.stack([gx.ravel() + c[0], gy.ravel() + c[1], np.zeros(gx.size)], axis=1))
-    if near.sum() < 30:
-        return []
-    grasps = AntipodalGraspGenerator().generate(target[near], np.concatenate(scene), np.random.default_rng(seed))
+    generator = AntipodalGraspGenerator(AntipodalConfig(collision_padding=0.0),
+                                        hand=replace(PANDA_HAND, finger_width=GT_FINGER_WIDTH))
+    grasps = generator.generate(target[near], np.concatenate(scene), np.random.default_rng(seed))
     on_aff = [g for g in grasps if g.contacts is not None and aff.query(g.center)[0] <= 0.015
               and np.all(aff.query(g.contacts)[0] <= 0.004)]
     feasible = []
     for g in _diverse(on_aff)[:max_checked]:
-        T_hand = g.T_base_grasp @ invert(T_HAND_GRASP)
-        width = min(g.width + margin, PANDA_MAX_OPENING)
-        pre = T_hand.copy()
-        pre[:3, 3] -= exec_cfg.pregrasp_offset * g.approach
-        ok = world.solve_hand_pose(T_hand, finger_width=width, pos_tol=0.004, ang_tol_deg=2.0).ok
-        if ok and world.solve_hand_pose(pre, finger_width=width, pos_tol=0.004, ang_tol_deg=2.0).ok:
+        opening = min(g.width + exec_cfg.open_margin, PANDA_MAX_OPENING)
+        if not _grasp_pose_clear(world, target_id, g.T_base_grasp @ invert(T_HAND_GRASP), opening):
+            continue
+        if check_grasp_motion(world, g.T_base_grasp, g.width, exec_cfg).ok:
             feasible.append(g)
             if max_feasible is not None and len(feasible) >= max_feasible:
                 break
@@ -561,6 +606,7 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
         if not np.allclose(world.object_pose(target_id)[2, :3], [0.0, 0.0, 1.0], atol=1e-6):
             world.settle(cfg.settle_steps)      # a lying mug rolls onto its rest pose before clutter goes in
             _check_target_placed(world, target_id)
+            placer.footprint = apply(world.object_pose(target_id), model.mesh.vertices)[:, :2]
         n = int(rng.integers(cfg.n_clutter[0], cfg.n_clutter[1] + 1))
         occluder_ids: list[int] = []
         if mode == "stand":
@@ -571,13 +617,14 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
             if not occluder_ids:
                 raise SceneRejected("boxes_unplaceable")
         clutter_pool = [m for m in user_objects if m.category != task.category]
-        rest = []
-        for _ in range(n - len(occluder_ids) + 2):    # two spares for objects that find no place
-            if clutter_pool and rng.random() < 0.5:
-                rest.append(clutter_pool[int(rng.integers(len(clutter_pool)))])
-            else:
-                rest.append(make_clutter(rng))
-        clutter_ids = occluder_ids + _place_clutter(world, rest, n - len(occluder_ids), target_id, rng, placer,
+
+        def rest():                               # drawn on demand; two spares for objects that find no place
+            for _ in range(n - len(occluder_ids) + 2):
+                if clutter_pool and rng.random() < 0.5:
+                    yield clutter_pool[int(rng.integers(len(clutter_pool)))]
+                else:
+                    yield make_clutter(rng)
+        clutter_ids = occluder_ids + _place_clutter(world, rest(), n - len(occluder_ids), target_id, rng, placer,
                                                     cfg.keep_out)
         if len(clutter_ids) < cfg.n_clutter[0]:
             raise SceneRejected("clutter_unplaceable")
