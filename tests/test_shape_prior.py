@@ -136,3 +136,25 @@ def test_unknown_category_and_method_errors():
         ParametricShapePrior().complete(np.zeros((3, 3)), None, "mug")
     with pytest.raises(ConfigError, match="available"):
         make_shape_prior(ShapePriorConfig(method="sam3d"))
+
+
+
+def test_flat_prior_rests_on_an_unseen_support_not_the_table():
+    """Scissors on a hidden 1 cm wide, 5 cm high rail (as in the sim): the completion must rest at
+    the observed height, not on the table seen around it."""
+    import numpy as np
+
+    from atap.geometry.raycast import box_mesh
+    from atap.geometry.transforms import apply, make_T
+    from atap.perception.cloud import backproject_target
+    from atap.perception.shape_prior import ParametricShapePrior
+    from atap.sim.objects import make_scissors
+    from synthetic import render, top_view_pose
+
+    m = make_scissors(np.random.default_rng(3), n_points=300)
+    T = make_T(t=[0.45, 0.0, 0.05])
+    rail = box_mesh([0.45, 0.0, 0.025], [0.06, 0.01, 0.05])
+    f = render((apply(T, np.asarray(m.mesh.vertices)), np.asarray(m.mesh.faces)), top_view_pose(), [rail])
+    P = backproject_target(f.obs, f.target)
+    (c, *_) = ParametricShapePrior().complete(P, [f.obs], "scissors")
+    assert c.params["support_height"] > 0.04, c.params["support_source"]

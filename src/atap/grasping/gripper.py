@@ -29,13 +29,11 @@ from atap.robot import PANDA_FINGER_LENGTH
 class PandaHandGeometry:
     """Box dimensions (m) of the Panda hand in the grasp frame."""
 
-    finger_width: float = 0.024
-    """Finger extent along x (the sim's Panda finger mesh: 2.1 cm at the pad, 2.9 cm at its base)."""
-    finger_thickness: float = 0.022
-    """Finger extent along y outside the opening. The sim's finger is 1.4 cm thick at the pad and
-    widens toward its base, and execution opens 1 cm wider than the planned width per side minus
-    the 4 mm pad protrusion: 2.2 cm keeps a finger out of gaps it cannot enter (e.g. between a
-    mug's handle and its wall)."""
+    finger_width: float = 0.022
+    """Finger extent along x (the sim's Panda finger pad is about 2.1 cm wide)."""
+    finger_thickness: float = 0.016
+    """Finger extent along y outside the opening (the pad is 1.4 cm thick; it widens toward the
+    finger base, which this single box does not model)."""
     finger_length: float = PANDA_FINGER_LENGTH
     """Finger extent behind the frame origin, along -z."""
     tip_extension: float = 0.009

@@ -407,6 +407,7 @@ class KnifeModel:
     """Knife: rounded-rectangle handle prism (part "handle") + thin tapered blade ("blade")."""
 
     part_names = ("blade", "handle")
+    max_thickness = 0.025  #: thickest plausible knife handle (m); bounds the support height estimate
     prior = {
         "length": (0.24, 0.03), "handle_frac": (0.42, 0.04), "width": (0.026, 0.004),
         "handle_width_ratio": (0.8, 0.08), "thickness": (0.018, 0.003), "blade_thickness": (0.002, 0.0),
@@ -455,6 +456,7 @@ class ScissorsModel:
     """Scissors: two elliptic finger loops (part "loop") + closed blades and shanks ("blade")."""
 
     part_names = ("blade", "loop")
+    max_thickness = 0.014  #: thickest plausible closed scissors (m); bounds the support height estimate
     prior = {
         "length": (0.20, 0.025), "width": (0.075, 0.01), "loop_frac": (0.36, 0.04),
         "thickness": (0.010, 0.002), "tube": (0.0045, 0.0005), "blade_width": (0.018, 0.003),
@@ -542,6 +544,12 @@ class ParametricShapePrior:
                 f"shape completion needs >= 5 finite observed points, got {len(P)}; add views of the target")
         rng = np.random.default_rng(self.config.seed)
         support, how = estimate_support_height(P, frames)
+        max_t = getattr(model, "max_thickness", None)
+        top = float(np.percentile(P[:, 2], 99.5))
+        if max_t is not None and top - support > max_t:
+            # a flat object cannot be thicker than its category allows: the gap is an unseen support
+            # (e.g. a rail hidden under a knife), so it rests at top - max_thickness at the lowest
+            support, how = max(top - max_t, float(P[:, 2].min()) - 0.002), f"{how}, raised to the category's max thickness"
         fs = FreeSpace(frames) if (frames and self.config.free_space_check) else None
         fits = model.fit(P, support, fs, rng, support_tree=cKDTree(P))
         out: list[Completion] = []
