@@ -71,7 +71,7 @@ def test_config_overrides_and_hash():
         ATAPConfig().with_overrides(["T3"])
 
 
-@pytest.mark.parametrize("task,seed", [("mug-pour", 2), ("knife-cut", 1)])
+@pytest.mark.parametrize("task,seed", [("mug-pour", 2), ("knife-cut", 1), ("scissors-cut", 3)])
 def test_run_episode_end_to_end(task, seed):
     world, scene = sample_scene(task, seed)
     try:
@@ -87,10 +87,11 @@ def test_run_episode_end_to_end(task, seed):
     assert 0.0 <= res.affordance_visibility <= 1.0
 
 
-def test_demo_writes_report(tmp_path):
-    assert cli_main(["demo", "--task", "mug-pour", "--seed", "2", "--out", str(tmp_path)]) == 0
+@pytest.mark.parametrize("task", ["mug-pour", "knife-cut", "scissors-cut"])
+def test_demo_writes_report(tmp_path, task):
+    assert cli_main(["demo", "--task", task, "--seed", "2", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "report.png").stat().st_size > 10_000
-    assert json.loads((tmp_path / "result.json").read_text())["task"] == "mug-pour"
+    assert json.loads((tmp_path / "result.json").read_text())["task"] == task
 
 
 def test_plan_on_recording_matches_live_session(tmp_path):
