@@ -22,6 +22,7 @@ nothing in a row depends on which worker ran it except ``runtime``.
 
 from __future__ import annotations
 
+import abc
 import os
 import threading
 import time
@@ -62,7 +63,7 @@ class Guarded:
 
 
 # ---------------------------------------------------------------------------------------- executors
-class Executor:
+class Executor(abc.ABC):
     """Submit/wait/result over handles. Subclasses: InlineExecutor, LocalExecutor, RayExecutor."""
 
     name = "base"
@@ -76,16 +77,17 @@ class Executor:
     def max_in_flight(self) -> int:
         return 2 * self.workers
 
+    @abc.abstractmethod
     def submit(self, fn: Callable, spec):
-        raise NotImplementedError
+        """Start ``fn(spec)``; returns a handle."""
 
+    @abc.abstractmethod
     def wait(self, handles: list, timeout: float | None = None) -> list:
         """Handles among ``handles`` that are done (blocks until at least one is, or timeout)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def result(self, handle) -> dict:
         """The row of a done handle; raises LostTask when its worker died."""
-        raise NotImplementedError
 
     def close(self, wait: bool = True) -> None:
         """Release workers; ``wait=False`` (on an exception / Ctrl-C) does not wait for running episodes."""
