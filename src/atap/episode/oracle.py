@@ -25,11 +25,9 @@ import numpy as np
 from atap.errors import ConfigError
 from atap.geometry.raycast import RayScene
 from atap.geometry.transforms import apply
-from atap.planning.baselines import BaselinePlanDecision, check_plan_inputs, atap_partition, feasible_candidates
-from atap.planning.candidates import feasibility_summary
+from atap.planning.baselines import BaselinePlanDecision, check_plan_inputs, atap_partition, stop_at_budget_or_sample_views
 from atap.planning.config import PlannerConfig
-from atap.planning.nbv import REASON_NO_FEASIBLE_VIEW, motion_cost
-from atap.planning.termination import REASON_BUDGET
+from atap.planning.nbv import motion_cost
 from atap.sim.gt_visibility import visible_points
 
 REASON_ORACLE_SEEN = "oracle_seen"
@@ -101,17 +99,9 @@ class OracleViewPlanner:
         if frac >= self.oracle.seen_fraction:
             dec.terminate, dec.reason = True, REASON_ORACLE_SEEN
             return dec
-        if t >= cfg.T:
-            dec.terminate, dec.reason = True, REASON_BUDGET
+        if stop_at_budget_or_sample_views(dec, t, target_centroid, frames, checker, cfg):
             return dec
-        t0 = time.perf_counter()
-        cands, feas, reach = feasible_candidates(target_centroid, frames, checker, cfg)
-        timings["feasibility"] = time.perf_counter() - t0
-        dec.candidates, dec.feasible, dec.reach = cands, feas, reach
-        if len(feas) == 0:
-            dec.terminate, dec.reason = True, REASON_NO_FEASIBLE_VIEW
-            dec.message = f"none of {len(cands)} candidates is reachable {feasibility_summary(reach)}"
-            return dec
+        cands, feas = dec.candidates, dec.feasible
         t0 = time.perf_counter()
         T_feas = cands[feas]
         vis = gt_visible_from(self.world, self.target_id, T_feas, scene)

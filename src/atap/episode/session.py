@@ -234,7 +234,6 @@ class Session:
         t0 = time.perf_counter()
         A_ver, source = self._affordance_for_grasp(plan, rec)
         self.grasp_affordance = A_ver
-        state = self.state
         cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
         points, view_ids = self._grasp_cloud(plan, A_ver, rec)
         try:

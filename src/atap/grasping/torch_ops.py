@@ -30,6 +30,8 @@ import math
 import sys
 from typing import Any
 
+from atap.errors import ConfigError
+
 try:  # torch is an optional dependency of atap: this module is only imported by the cgn extra.
     import torch
     from torch import Tensor
@@ -148,7 +150,7 @@ def knn(x: Tensor, y: Tensor, k: int, batch_x: Tensor | None = None, batch_y: Te
         cosine: bool = False, num_workers: int = 1, batch_size: int | None = None) -> Tensor:
     """k nearest neighbours: (2, E) ``[y index, x index]``, for each y its k nearest x (nearest first)."""
     if cosine:
-        raise NotImplementedError("atap.grasping.torch_ops.knn supports the Euclidean metric only")
+        raise ConfigError("atap.grasping.torch_ops.knn supports the Euclidean metric only; call it with cosine=False")
     x = x.reshape(x.shape[0], -1)
     y = y.reshape(y.shape[0], -1)
     bx = _batch_or_zeros(batch_x, x.shape[0], x.device)

@@ -38,7 +38,7 @@ from typing import Callable
 import numpy as np
 
 from atap.errors import ConfigError, UnknownInstructionError
-from atap.perception.knowledge_base import KnowledgeBase, TaskEntry, default_knowledge_base
+from atap.perception.knowledge_base import KnowledgeBase, TaskEntry, resolve_knowledge_base
 from atap.perception.types import TaskSpec
 
 #: Cosine similarity below which an instruction matches no task.
@@ -155,13 +155,7 @@ class EmbeddingTaskParser:
                  threshold: float = DEFAULT_THRESHOLD, margin: float = DEFAULT_MARGIN,
                  phrases_per_task: int = DEFAULT_PHRASES_PER_TASK, model_path: str | None = None,
                  device: str = "cpu", encoder: Encoder | None = None) -> None:
-        if knowledge_base is None:
-            knowledge_base = default_knowledge_base()
-        elif isinstance(knowledge_base, (str, Path)):
-            knowledge_base = KnowledgeBase.from_yaml(knowledge_base)
-        elif not isinstance(knowledge_base, KnowledgeBase):
-            raise ConfigError("knowledge_base must be a KnowledgeBase or a YAML path, "
-                              f"got {type(knowledge_base).__name__}")
+        knowledge_base = resolve_knowledge_base(knowledge_base)
         if not (isinstance(threshold, (int, float)) and -1.0 <= threshold <= 1.0):
             raise ConfigError(f"threshold={threshold!r}: a cosine similarity in [-1, 1] (default {DEFAULT_THRESHOLD})")
         if not (isinstance(margin, (int, float)) and 0.0 <= margin <= 2.0):

@@ -383,3 +383,19 @@ class KnowledgeBase:
 def default_knowledge_base() -> KnowledgeBase:
     """The built-in knowledge base (``DEFAULT_TASKS`` with ``SYNONYMS``)."""
     return KnowledgeBase(DEFAULT_TASKS, SYNONYMS)
+
+
+def resolve_knowledge_base(knowledge_base) -> "KnowledgeBase":
+    """A KnowledgeBase from None (the built-in table), a YAML path, or a KnowledgeBase."""
+    from pathlib import Path
+
+    from atap.errors import ConfigError
+
+    if knowledge_base is None:
+        return default_knowledge_base()
+    if isinstance(knowledge_base, (str, Path)):
+        return KnowledgeBase.from_yaml(knowledge_base)
+    if not isinstance(knowledge_base, KnowledgeBase):
+        raise ConfigError("knowledge_base must be a KnowledgeBase or a YAML path, "
+                          f"got {type(knowledge_base).__name__}")
+    return knowledge_base

@@ -23,7 +23,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from atap.errors import ConfigError, PerceptionError, UnknownInstructionError
-from atap.perception.knowledge_base import KnowledgeBase, TaskEntry, default_knowledge_base
+from atap.perception.knowledge_base import KnowledgeBase, TaskEntry, default_knowledge_base, resolve_knowledge_base
 from atap.perception.types import TaskSpec
 
 
@@ -91,13 +91,7 @@ class KnowledgeBaseParser:
     id = "keyword"
 
     def __init__(self, knowledge_base: KnowledgeBase | str | Path | None = None) -> None:
-        if knowledge_base is None:
-            knowledge_base = default_knowledge_base()
-        elif isinstance(knowledge_base, (str, Path)):
-            knowledge_base = KnowledgeBase.from_yaml(knowledge_base)
-        elif not isinstance(knowledge_base, KnowledgeBase):
-            raise ConfigError("knowledge_base must be a KnowledgeBase or a YAML path, "
-                              f"got {type(knowledge_base).__name__}")
+        knowledge_base = resolve_knowledge_base(knowledge_base)
         self.kb = knowledge_base
 
     def config(self) -> dict:

@@ -143,6 +143,24 @@ def feasible_candidates(target_centroid: np.ndarray, frames: Sequence[Observatio
     return cands, feas, reach
 
 
+def stop_at_budget_or_sample_views(dec, t: int, target_centroid: np.ndarray, frames: Sequence[Observation],
+                                   checker, cfg: PlannerConfig) -> bool:
+    """Shared tail of the baselines' stop checks: stop at t ≥ T ("budget"); else sample V and V_t into
+    ``dec`` (timed as "feasibility") and stop when V_t is empty ("no_feasible_view"). True = stop."""
+    if t >= cfg.T:
+        dec.terminate, dec.reason = True, REASON_BUDGET
+        return True
+    t0 = time.perf_counter()
+    cands, feas, reach = feasible_candidates(target_centroid, frames, checker, cfg)
+    dec.timings["feasibility"] = time.perf_counter() - t0
+    dec.candidates, dec.feasible, dec.reach = cands, feas, reach
+    if len(feas) == 0:
+        dec.terminate, dec.reason = True, REASON_NO_FEASIBLE_VIEW
+        dec.message = f"none of {len(cands)} candidates is reachable {feasibility_summary(reach)}"
+        return True
+    return False
+
+
 def affordance_membership(hyp: Hypothesis) -> np.ndarray:
     """(N,) bool over ``hyp.points``: the registered completion points that belong to A^(k)
     (A^(k) is an exact subset of the registered points)."""
@@ -297,17 +315,9 @@ class SemanticNBVPlanner:
                                     f"semantic-nbv: affordance grounded in view {len(frames) - 1} "
                                     f"({int(lab_latest.sum())} points)")
             return dec
-        if t >= cfg.T:
-            dec.terminate, dec.reason = True, REASON_BUDGET
+        if stop_at_budget_or_sample_views(dec, t, target_centroid, frames, checker, cfg):
             return dec
-        t0 = time.perf_counter()
-        cands, feas, reach = feasible_candidates(target_centroid, frames, checker, cfg)
-        timings["feasibility"] = time.perf_counter() - t0
-        dec.candidates, dec.feasible, dec.reach = cands, feas, reach
-        if len(feas) == 0:
-            dec.terminate, dec.reason = True, REASON_NO_FEASIBLE_VIEW
-            dec.message = f"none of {len(cands)} candidates is reachable {feasibility_summary(reach)}"
-            return dec
+        cands, feas = dec.candidates, dec.feasible
         t0 = time.perf_counter()
         last = frames[-1]
         T_feas = cands[feas]
@@ -363,17 +373,9 @@ class ReconNBVPlanner:
         timings["verification"] = time.perf_counter() - t0
         dec = BaselinePlanDecision(t=int(t), terminate=False, reason=None, r_t=r_t, H_t=H, k_star=k, S=S, U=U,
                                    timings=timings, method=self.method_id)
-        if t >= cfg.T:
-            dec.terminate, dec.reason = True, REASON_BUDGET
+        if stop_at_budget_or_sample_views(dec, t, target_centroid, frames, checker, cfg):
             return dec
-        t0 = time.perf_counter()
-        cands, feas, reach = feasible_candidates(target_centroid, frames, checker, cfg)
-        timings["feasibility"] = time.perf_counter() - t0
-        dec.candidates, dec.feasible, dec.reach = cands, feas, reach
-        if len(feas) == 0:
-            dec.terminate, dec.reason = True, REASON_NO_FEASIBLE_VIEW
-            dec.message = f"none of {len(cands)} candidates is reachable {feasibility_summary(reach)}"
-            return dec
+        cands, feas = dec.candidates, dec.feasible
         t0 = time.perf_counter()
         last = frames[-1]
         center = np.asarray(target_centroid, float)

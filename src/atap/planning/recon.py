@@ -33,7 +33,6 @@ the accumulated cloud (:class:`atap.planning.baselines.ReconNBVPlanner`).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass, fields
 from typing import Sequence
 
