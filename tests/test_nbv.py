@@ -337,3 +337,58 @@ def test_planner_termination_branches(world):
                        affordance_points=np.zeros((0, 3)))
     d = p.plan([empty], np.array([1.0]), [f0], boxes, CENTROID, AllReachable(), t=0)
     assert (d.terminate, d.reason) == (True, "no_affordance")
+
+
+class OnlyPositions:
+    """Reachable only at the given camera positions (M, 3)."""
+
+    def __init__(self, positions):
+        self.positions = np.asarray(positions, float).reshape(-1, 3)
+
+    def check_camera_pose(self, T):
+        ok = len(self.positions) and np.min(np.linalg.norm(self.positions - T[:3, 3], axis=1)) < 1e-9
+        return ReachResult(ok=bool(ok), reason="ok" if ok else "ik")
+
+
+def test_reachable_r_t_excludes_points_no_feasible_view_can_verify(world):
+    """r_t_scope="reachable": unverified handle points that no feasible candidate would see do not
+    keep the loop going; "all" (the paper's Eq.) counts them, so the same state does not terminate."""
+    h0, boxes = world["h"][0], world["boxes"]
+    side = look_at(CENTROID + 0.5 * np.array([np.cos(np.deg2rad(60)), np.sin(np.deg2rad(60)), 0.8]) / np.hypot(1, 0.8),
+                   CENTROID)
+    frames = [world["f0"], observe(world, side)]
+    d = ViewPlanner().plan([h0], np.array([1.0]), frames, boxes, CENTROID, AllReachable(), t=1)
+    assert 0 < d.S[0].sum() < 0.8 * len(d.S[0]) and not d.terminate
+    assert d.r_t <= d.r_t_all and d.r_t >= 0.2       # some views could still verify a lot
+    blind = d.scores["candidate_index"][d.scores["q_ver"][0] == 0]
+    assert len(blind) > 0
+    only_blind = OnlyPositions(d.candidates[blind][:, :3, 3])
+    d2 = ViewPlanner().plan([h0], np.array([1.0]), frames, boxes, CENTROID, only_blind, t=1)
+    assert (d2.terminate, d2.reason) == (True, "verified") and d2.r_t == pytest.approx(0.0, abs=1e-6)
+    assert d2.r_t_all == pytest.approx(d.r_t_all) and d2.r_t_all >= 0.2
+    d3 = ViewPlanner(PlannerConfig(r_t_scope="all")).plan([h0], np.array([1.0]), frames, boxes, CENTROID,
+                                                          only_blind, t=1)
+    assert not d3.terminate and d3.r_t == pytest.approx(d3.r_t_all)
+
+
+def test_contradicted_points_are_seen_through_not_occluded(world):
+    f0 = world["f0"]
+    cam = f0.T_base_cam[:3, 3]
+    ray = CENTROID - cam
+    ray /= np.linalg.norm(ray)
+    D = float(np.nanmedian(f0.depth[f0.depth.shape[0] // 2 - 2:f0.depth.shape[0] // 2 + 3,
+                                    f0.depth.shape[1] // 2 - 2:f0.depth.shape[1] // 2 + 3]))
+    assert np.isfinite(D)
+    z_axis = f0.T_base_cam[:3, 2]
+    # points on the optical axis at depths D - 3 cm (seen through) and D + 3 cm (occluded)
+    pts = cam + np.outer([(D - 0.03), (D + 0.03)], z_axis)
+    from atap.planning.verification import contradicted_points
+    np.testing.assert_array_equal(contradicted_points(pts, [f0], 0.005), [True, False])
+    with pytest.raises(PlanningInputError):
+        contradicted_points(np.zeros((3, 2)), [f0], 0.005)
+
+
+def test_r_t_scope_is_validated():
+    from atap.errors import ConfigError
+    with pytest.raises(ConfigError, match="r_t_scope"):
+        PlannerConfig(r_t_scope="visible").validate()

@@ -39,6 +39,9 @@ class ATAPConfig:
     within this distance (m) of the affordance used for grasping (0 disables: observed cloud only,
     as in the paper). The sampler needs both contact sides; the verified hypothesis supplies the
     unobserved side of a handle the views saw from one side only."""
+    grasp_completion_gap: float = 0.008
+    """Completion points closer than this (m) to an observed target point are dropped, so the
+    completion only fills surfaces the views missed (no doubled, misregistered sheets)."""
     scene_crop: float = 0.35
     """Scene points farther than this (m) from the target centroid are ignored for grasp collisions."""
     seed: int = 0

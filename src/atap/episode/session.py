@@ -222,6 +222,9 @@ class Session:
             return state.points, state.view_ids
         comp = state.hypotheses[plan.k_star].points
         near = cKDTree(A).query(comp, distance_upper_bound=radius)[0] < radius
+        gap = self.config.grasp_completion_gap
+        if gap > 0 and len(state.points):
+            near &= cKDTree(state.points).query(comp, distance_upper_bound=gap)[0] >= gap
         if not near.any():
             return state.points, state.view_ids
         cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])

@@ -216,9 +216,11 @@ class RegistrationConfig(_Stage):
     """Two hypotheses place the affordance at the same location (and merge) when their A^(k)
     centroids are within merge_tol AND their mean symmetric nearest-neighbour distance is too (m)."""
 
-    prune_delta_rho: float = 0.1
-    """Refutation by fit: drop hypotheses with ρ_best − ρ_k > prune_delta_rho (e.g. 10% more of the
-    observed points unexplained). 0 keeps only ties; inf disables."""
+    prune_delta_rho: float = 0.03
+    """Refutation by fit: drop hypotheses with ρ_best − ρ_k > prune_delta_rho (e.g. 3% more of the
+    observed points unexplained: a mug handle is 5-10% of the mug's visible points, so a view that
+    shows it must be able to refute placements that leave it unexplained; ICP noise is < 1%).
+    0 keeps only ties; inf disables."""
 
     prune_affordance_ghost: float = 0.25
     """Refutation by free space: drop hypotheses with more than this fraction of their affordance

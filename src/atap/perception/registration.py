@@ -36,9 +36,9 @@ the hypothesis set itself shrinks when the observation settles the affordance lo
   its affordance points A^(k) in observed free space is dropped: the camera has looked through
   the place where it puts the handle, which is direct evidence against it (not a score
   comparison). Applied first; if it would drop every hypothesis, the best one is kept (noted).
-* **Refutation by fit** – a hypothesis with ρ_best − ρ_k > ``prune_delta_rho`` (0.1: e.g. 10% more
+* **Refutation by fit** – a hypothesis with ρ_best − ρ_k > ``prune_delta_rho`` (0.03: e.g. 3% more
   of the observed points left unexplained) is dropped. Under a per-point inlier model the
-  log-likelihood ratio of two poses grows as N_obs · ΔF, so a 10% gap over hundreds of points
+  log-likelihood ratio of two poses grows as N_obs · ΔF, so a 3% gap over hundreds of points
   is decisive; the margin is kept well above ICP noise (< 1%) so that equally good placements
   are never pruned against each other.
 * **Merge** – hypotheses whose affordance sets coincide (A^(k) centroids within ``merge_tol``

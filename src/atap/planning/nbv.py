@@ -18,8 +18,8 @@ from atap.observation import Observation
 from atap.perception.types import Box, Hypothesis
 from atap.planning.candidates import feasibility_summary, feasible_views, view_candidates
 from atap.planning.config import PlannerConfig, PlanningInputError
-from atap.planning.termination import should_terminate, unverified_ratio
-from atap.planning.verification import partition_affordance
+from atap.planning.termination import REASON_VERIFIED, should_terminate, unverified_ratio
+from atap.planning.verification import contradicted_points, partition_affordance
 from atap.planning.visibility import build_occlusion_scene, visible_from_views
 from atap.robot import ReachabilityChecker, ReachResult
 
@@ -56,19 +56,47 @@ def count_visible_unverified(hypotheses: Sequence[Hypothesis], U: Sequence[np.nd
                              cfg: PlannerConfig) -> np.ndarray:
     """Σ_{p ∈ U^(k)} 1[visible(p, v, B_t)] for every hypothesis and candidate: (K, M) int.
 
-    One RayScene per hypothesis (boxes B_t + that hypothesis's completed mesh); all M candidates'
-    rays to the points of U^(k) are cast in one call. U: per-hypothesis (|A^(k)|,) bool masks.
+    See :func:`visible_unverified` (this is its first output)."""
+    return visible_unverified(hypotheses, U, boxes, T_base_cams, K, shape, cfg)[0]
+
+
+def visible_unverified(hypotheses: Sequence[Hypothesis], U: Sequence[np.ndarray], boxes: Sequence[Box],
+                       T_base_cams: np.ndarray, K: np.ndarray, shape: tuple[int, int],
+                       cfg: PlannerConfig) -> tuple[np.ndarray, list[np.ndarray]]:
+    """(counts (K, M) int, reachable: per hypothesis a (|A^(k)|,) bool mask).
+
+    counts[k, m] = Σ_{p ∈ U^(k)} 1[visible(p, v_m, B_t)]; reachable[k] marks the unverified points
+    of A^(k) that at least one of the M candidates would see. One RayScene per hypothesis (boxes B_t
+    + that hypothesis's completed mesh); all M candidates' rays to the points of U^(k) are cast in one
+    call. U: per-hypothesis (|A^(k)|,) bool masks.
     """
     T = np.asarray(T_base_cams, float)
     out = np.zeros((len(hypotheses), len(T)), dtype=int)
+    reachable = []
     for k, (hyp, u) in enumerate(zip(hypotheses, U, strict=True)):
-        pts = np.asarray(hyp.affordance_points, float).reshape(-1, 3)[np.asarray(u, bool)]
+        u = np.asarray(u, bool)
+        reach = np.zeros(len(u), bool)
+        reachable.append(reach)
+        pts = np.asarray(hyp.affordance_points, float).reshape(-1, 3)[u]
         if len(pts) == 0 or len(T) == 0:
             continue
         scene = build_occlusion_scene(boxes, hyp)
         vis = visible_from_views(pts, T, K, shape, scene, cfg.visibility_tol, cfg.near, cfg.far)
         out[k] = vis.sum(axis=1)
-    return out
+        reach[np.flatnonzero(u)] = vis.any(axis=0)
+    return out, reachable
+
+
+def reachable_unverified_ratio(S: np.ndarray, reachable: np.ndarray, eps: float = 1e-6) -> float:
+    """r_t over the verifiable part of A^(k*): |U ∩ R| / (|S| + |U ∩ R| + ε).
+
+    S: (|A^(k*)|,) verified mask; reachable: (|A^(k*)|,) unverified points some feasible, unvisited
+    candidate would see (:func:`visible_unverified`), minus those a frame already saw through
+    (:func:`~atap.planning.verification.contradicted_points`). Points no candidate can observe (the
+    underside on the table, faces behind fixed clutter) or already refuted are excluded: no view can
+    verify them."""
+    n_s, n_r = int(np.sum(S)), int(np.sum(reachable))
+    return n_r / (n_s + n_r + eps)
 
 
 def expected_verification_gain(w: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -197,7 +225,8 @@ class PlanDecision:
 
     terminate / reason: stop the NBV loop and why ("verified", "budget", "no_affordance" when
     A^(k*) is empty, "no_feasible_view" when V_t is empty), or (False, None).
-    r_t, H_t, k_star: unverified ratio, hypothesis entropy and best hypothesis at step t.
+    r_t, H_t, k_star: unverified ratio (the one termination used, see ``PlannerConfig.r_t_scope``),
+    hypothesis entropy and best hypothesis at step t; r_t_all: r_t over all of A^(k*) (the paper's Eq.).
     S, U: per-hypothesis (|A^(k)|,) bool masks; A^ver = S[k_star] guides the grasp.
     candidates: (|V|, 4, 4) all candidates (None when terminated before sampling);
     feasible: (|V_t|,) indices of V_t into candidates; reach: ReachResult per candidate.
@@ -223,6 +252,7 @@ class PlanDecision:
     scores: dict[str, np.ndarray] | None = None
     timings: dict[str, float] = field(default_factory=dict)
     message: str = ""
+    r_t_all: float | None = None
 
     @property
     def n_candidates(self) -> int:
@@ -246,7 +276,8 @@ class PlanDecision:
     def to_dict(self) -> dict:
         """JSON-able summary for the episode trace (no per-candidate arrays)."""
         return {
-            "t": self.t, "terminate": self.terminate, "reason": self.reason, "r_t": self.r_t, "H_t": self.H_t,
+            "t": self.t, "terminate": self.terminate, "reason": self.reason, "r_t": self.r_t,
+            "r_t_all": self.r_t_all, "H_t": self.H_t,
             "k_star": self.k_star, "n_verified": [int(s.sum()) for s in self.S],
             "n_unverified": [int(u.sum()) for u in self.U], "n_candidates": self.n_candidates,
             "n_feasible": self.n_feasible, "feasibility": feasibility_summary(self.reach),
@@ -321,6 +352,7 @@ class ViewPlanner:
             dec.message = ("A^(k*) is empty: no point reaches the affordance threshold gamma, so there is nothing "
                            "to verify or look for; check the affordance predictor / gamma")
             return dec
+        dec.r_t_all = r_t
         stop, reason = should_terminate(r_t, H, t, cfg)
         if stop:
             dec.terminate, dec.reason = True, reason
@@ -340,7 +372,14 @@ class ViewPlanner:
 
         t0 = time.perf_counter()
         T_feas = cands[feas]
-        counts = count_visible_unverified(hypotheses, U, boxes, T_feas, K_cam, shape, cfg)
+        counts, reachable = visible_unverified(hypotheses, U, boxes, T_feas, K_cam, shape, cfg)
+        if cfg.r_t_scope == "reachable":
+            seen_through = contradicted_points(hypotheses[k_star].affordance_points, frames, cfg.eps_d)
+            dec.r_t = reachable_unverified_ratio(S[k_star], reachable[k_star] & ~seen_through, cfg.eps)
+            if should_terminate(dec.r_t, H, t, cfg) == (True, REASON_VERIFIED):
+                timings["view_scoring"] = time.perf_counter() - t0
+                dec.terminate, dec.reason = True, REASON_VERIFIED
+                return dec
         q = q_ver(counts, np.array([len(h.affordance_points) for h in hypotheses]), cfg.eps)
         j, scores = select_next_best_view(q, w, T_cur, T_feas, cfg, H)
         timings["view_scoring"] = time.perf_counter() - t0

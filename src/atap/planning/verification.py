@@ -21,22 +21,42 @@ def _as_points(points: np.ndarray, name: str = "points") -> np.ndarray:
     return p
 
 
-def depth_consistent(points: np.ndarray, frame: Observation, eps_d: float) -> np.ndarray:
-    """(N,) bool: point's valid projection into ``frame`` satisfies |z_proj − D(u, v)| <= ε_d.
+def depth_residual(points: np.ndarray, frame: Observation) -> np.ndarray:
+    """(N,) z_proj − D(u, v) of each point's projection into ``frame``; NaN where the projection is
+    not valid (behind the camera, outside the image, or D(u, v) not finite and > 0).
 
-    points: (N, 3) base frame. A projection is valid when in front of the camera, inside the image
-    and the pixel's depth D(u, v) is finite and > 0 (NaN never verifies).
-    """
+    points: (N, 3) base frame. < 0: the camera saw past the point (free space); > 0: occluded."""
     p = _as_points(points)
     if len(p) == 0:
-        return np.zeros(0, bool)
+        return np.zeros(0)
     depth = np.asarray(frame.depth)
     vu, z, inside = project_to_pixels(p, np.asarray(frame.K, float), np.asarray(frame.T_base_cam, float),
                                       depth.shape)
     D = depth[vu[:, 0], vu[:, 1]].astype(float)
     with np.errstate(invalid="ignore"):
         valid = inside & np.isfinite(D) & (D > 0)
-        return valid & (np.abs(z - D) <= eps_d)
+    return np.where(valid, z - D, np.nan)
+
+
+def depth_consistent(points: np.ndarray, frame: Observation, eps_d: float) -> np.ndarray:
+    """(N,) bool: point's valid projection into ``frame`` satisfies |z_proj − D(u, v)| <= ε_d.
+
+    points: (N, 3) base frame. A projection is valid when in front of the camera, inside the image
+    and the pixel's depth D(u, v) is finite and > 0 (NaN never verifies).
+    """
+    with np.errstate(invalid="ignore"):
+        return np.abs(depth_residual(points, frame)) <= eps_d
+
+
+def contradicted_points(points: np.ndarray, frames: Sequence[Observation], eps_d: float) -> np.ndarray:
+    """(N,) bool: in at least one frame the measured depth lies beyond the point by more than ε_d
+    (z_proj < D − ε_d: the camera saw through it, so no later view can verify it)."""
+    p = _as_points(points)
+    out = np.zeros(len(p), bool)
+    for f in frames:
+        with np.errstate(invalid="ignore"):
+            out |= depth_residual(p, f) < -eps_d
+    return out
 
 
 def verify_points(points: np.ndarray, frames: Sequence[Observation], eps_d: float) -> np.ndarray:
