@@ -96,6 +96,13 @@ def test_registry_has_every_method_documented():
     assert effective_config("atap-no-active", cfg).planner.T == 0
     assert effective_config("atap-single-hyp", cfg).perception.registration.K == 1
     assert effective_config("recon-nbv", cfg) == cfg
+    tuned = cfg.with_overrides(["recon.min_gain=7", "grounding.min_points=3", "oracle.seen_fraction=0.5"])
+    assert effective_config("recon-nbv", tuned).recon.min_gain == 7
+    assert effective_config("recon-nbv", tuned).grounding == cfg.grounding       # not read by recon-nbv
+    assert effective_config("semantic-nbv", tuned).grounding.min_points == 3
+    assert effective_config("oracle-nbv", tuned).oracle.seen_fraction == 0.5
+    assert effective_config("atap", tuned) == cfg
+    assert describe_method("recon-nbv", tuned)["params"] == {"recon": tuned.recon.to_dict()}
     assert describe_method("oracle-nbv")["oracle"] and not describe_method("atap")["oracle"]
     assert describe_method("fixed-view")["config_hash"] != describe_method("atap")["config_hash"]
 

@@ -19,6 +19,7 @@ import pytest
 
 from atap.cli import main as cli_main
 from atap.episode.config import ATAPConfig
+from atap.episode.methods import effective_config
 from atap.errors import ConfigError
 from atap.eval.bench import base_row, plan_episodes, run_bench
 from atap.eval.executors import InlineExecutor, run_all
@@ -65,9 +66,21 @@ def test_plan_validates_and_keys_include_config_hash():
     specs = _specs([0, 1], methods=("atap", "atap-no-active"))
     assert [(s.seed, s.method) for s in specs] == [(0, "atap"), (0, "atap-no-active"), (1, "atap"),
                                                    (1, "atap-no-active")]
-    other = _specs([0], config=ATAPConfig().with_overrides(["planner.T=3"]))
-    assert other[0].key != _specs([0])[0].key and other[0].config["planner"]["T"] == 3
+    other = _specs([0], methods=("atap", "atap-no-active"), config=ATAPConfig().with_overrides(["planner.T=3"]))
+    assert other[0].key != specs[0].key and other[0].config["planner"]["T"] == 3
+    # atap-no-active runs with T = 0 whatever T is asked for: same effective config, same key
+    assert other[1].key == specs[1].key and other[1].config["planner"]["T"] == 0
     assert specs[0].key == f"knife-cut/0/atap/{ATAPConfig().hash()}"
+    assert specs[1].config_hash == effective_config("atap-no-active", ATAPConfig()).hash() != specs[0].config_hash
+
+
+def test_baseline_section_override_changes_only_that_baselines_key():
+    base = plan_episodes(["knife-cut"], [0], ["atap", "recon-nbv", "fixed-view"], ATAPConfig())
+    over = plan_episodes(["knife-cut"], [0], ["atap", "recon-nbv", "fixed-view"],
+                         ATAPConfig().with_overrides(["recon.min_gain=5"]))
+    same = [a.key == b.key for a, b in zip(base, over)]
+    assert same == [True, False, True]
+    assert over[1].config["recon"]["min_gain"] == 5 and over[0].config["recon"]["min_gain"] != 5
     with pytest.raises(ConfigError):
         _specs([0], methods=("no-such-method",))
     with pytest.raises(ConfigError):
@@ -232,7 +245,8 @@ def test_resume_after_sigkill_has_every_episode_once(killed_and_resumed):
     for row in rows.values():
         if row["status"] == "ok":
             assert row["steps"] == 0 and row["o_aff_bin"] in ("low", "moderate", "high")
-            assert row["timings"]["episode"] > 0 and row["config_hash"] == ATAPConfig().hash()
+            assert row["timings"]["episode"] > 0
+            assert row["config_hash"] == effective_config("atap-no-active", ATAPConfig()).hash()
 
 
 def test_ray_cluster_gives_the_same_rows_as_local(killed_and_resumed, tmp_path):

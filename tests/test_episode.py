@@ -109,3 +109,40 @@ def test_cli_parse(capsys):
     assert spec == {"target_category": "mug", "affordance": "handle", "task_id": "mug-pour"}
     assert cli_main(["parse", "fly to the moon"]) == 2
     assert "UnknownInstructionError" in capsys.readouterr().err
+
+
+def test_grasp_cloud_adds_completion_only_where_the_views_missed_the_surface():
+    """A completion sheet 2 mm off the observed face (misregistered duplicate) is dropped with the
+    default gap; the unobserved far face 2 cm away is added; gap 0 keeps both."""
+    from types import SimpleNamespace
+
+    from atap.episode.session import Session, StepRecord
+
+    g = np.stack(np.meshgrid(np.linspace(0, 0.04, 21), np.linspace(0, 0.04, 21)), -1).reshape(-1, 2)
+    observed = np.c_[g, np.zeros(len(g))]
+    duplicate = observed + [0.0, 0.0, 0.002]
+    far_face = observed + [0.0, 0.0, 0.02]
+    comp = np.concatenate([duplicate, far_face])
+
+    def cloud(config):
+        s = Session.__new__(Session)
+        s.config = config
+        s.state = SimpleNamespace(points=observed, view_ids=np.zeros(len(observed), int),
+                                  hypotheses=[SimpleNamespace(points=comp)])
+        s.frames = [SimpleNamespace(T_base_cam=np.eye(4))]
+        rec = StepRecord(t=0, n_frames=1, hypotheses=[], H_t=0.0, r_t=0.0, decision="")
+        return s._grasp_cloud(SimpleNamespace(k_star=0), comp, rec)
+
+    pts, vids = cloud(ATAPConfig())
+    assert len(pts) == len(observed) + len(far_face) and len(vids) == len(pts)
+    assert np.isclose(pts[len(observed):, 2], 0.02).all()
+    pts, _ = cloud(ATAPConfig(grasp_completion_gap=0.0))
+    assert len(pts) == len(observed) + len(comp)
+    pts, _ = cloud(ATAPConfig(grasp_completion_radius=0.0))
+    assert len(pts) == len(observed)
+
+
+@pytest.mark.parametrize("override", ["grasp_completion_gap=-0.01", "grasp_completion_radius=.nan", "scene_crop=-1"])
+def test_bad_grasp_cloud_config_is_a_config_error(override):
+    with pytest.raises(ConfigError, match=override.split("=")[0]):
+        ATAPConfig().with_overrides([override])

@@ -98,7 +98,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
                         retries=args.retries, artifacts=args.artifacts, retry_errors=args.retry_errors,
                         progress=not args.quiet,
                         argv={k: v for k, v in vars(args).items() if k != "func"})
-    print(json.dumps({**summary.to_dict(), "config_hash": config.hash()}))
+    print(json.dumps({**summary.to_dict(), "config_hash": {s.method: s.config_hash for s in specs}}))
     return 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field, fields, replace
 
 import yaml
@@ -11,7 +12,31 @@ import yaml
 from atap.errors import ConfigError
 from atap.grasping.config import AntipodalConfig, RankingConfig
 from atap.perception.config import PerceptionConfig
+from atap.planning.baselines import GroundingConfig
 from atap.planning.config import PlannerConfig
+from atap.planning.recon import ReconConfig
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    """Stopping rule of the ``oracle-nbv`` bound (its planner lives in :mod:`atap.episode.oracle`)."""
+
+    seen_fraction: float = 0.8
+    """Stop once this fraction of the GT affordance points has been visible in an acquired frame."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.seen_fraction <= 1.0:
+            raise ConfigError(f"OracleConfig: seen_fraction must be in (0, 1], got {self.seen_fraction!r}")
+
+    def to_dict(self) -> dict:
+        return {"seen_fraction": self.seen_fraction}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "OracleConfig":
+        unknown = set(d) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ConfigError(f"OracleConfig: unknown keys {sorted(unknown)}")
+        return cls(**d)
 
 
 @dataclass(frozen=True)
@@ -26,6 +51,12 @@ class ATAPConfig:
     """Default grasp generator (antipodal sampler)."""
     ranking: RankingConfig = field(default_factory=RankingConfig)
     """Q(g) weights λ1..λ3 and σ_c, σ_n."""
+    recon: ReconConfig = field(default_factory=ReconConfig)
+    """Baseline ``recon-nbv``: TSDF grid, ray subsampling, minimum gain."""
+    grounding: GroundingConfig = field(default_factory=GroundingConfig)
+    """Baselines ``fixed-view`` / ``semantic-nbv``: visible-affordance grounding."""
+    oracle: OracleConfig = field(default_factory=OracleConfig)
+    """Bound ``oracle-nbv``: its stopping rule."""
     task_parser: str = "keyword"
     """Task parser id: "keyword" (offline knowledge base) or "chat" (OpenAI-compatible endpoint)."""
     mask_provider: str = "sim"
@@ -48,7 +79,14 @@ class ATAPConfig:
     """Seed of the session's numpy Generator (grasp sampling)."""
 
     _SECTIONS = {"perception": PerceptionConfig, "planner": PlannerConfig,
-                 "antipodal": AntipodalConfig, "ranking": RankingConfig}
+                 "antipodal": AntipodalConfig, "ranking": RankingConfig,
+                 "recon": ReconConfig, "grounding": GroundingConfig, "oracle": OracleConfig}
+
+    def __post_init__(self) -> None:
+        for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")
 
     def to_dict(self) -> dict:
         d = {name: getattr(self, name).to_dict() for name in self._SECTIONS}

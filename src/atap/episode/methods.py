@@ -8,7 +8,8 @@ is ranked with, and, for the ablations, in K or T.
 
 A results row names the method id and its full configuration: :func:`effective_config` gives the
 ATAPConfig the method really runs with (e.g. T = 0 for fixed-view / atap-no-active, K = 1 for
-atap-single-hyp) and :func:`method_params` the baseline's own parameters; :func:`describe_method`
+atap-single-hyp; the baseline sections recon / grounding / oracle only for the methods that read
+them) and :func:`method_params` the baseline's own parameters; :func:`describe_method`
 returns both (JSON-able) with the builder's docstring.
 """
 
@@ -22,9 +23,8 @@ import numpy as np
 from atap.episode.config import ATAPConfig
 from atap.episode.session import ATAP
 from atap.errors import ConfigError
-from atap.planning.baselines import (FixedViewPlanner, GroundingConfig, NoActivePlanner, RandomViewPlanner,
-                                     ReconNBVPlanner, SemanticNBVPlanner)
-from atap.planning.recon import ReconConfig
+from atap.planning.baselines import (FixedViewPlanner, NoActivePlanner, RandomViewPlanner, ReconNBVPlanner,
+                                     SemanticNBVPlanner)
 
 
 def _with_T(config: ATAPConfig, T: int) -> ATAPConfig:
@@ -63,32 +63,32 @@ def _fixed_view(config: ATAPConfig, robot, world, scene) -> ATAP:
     imagined hidden geometry), grasp on that visible affordance; if none is visible, the best grasp on
     the visible target (recorded fallback, source "visible-target")."""
     cfg = effective_config("fixed-view", config)
-    return ATAP(cfg, robot=robot, view_policy=FixedViewPlanner(cfg.planner, GroundingConfig()))
+    return ATAP(cfg, robot=robot, view_policy=FixedViewPlanner(cfg.planner, cfg.grounding))
 
 
 def _recon(config: ATAPConfig, robot, world, scene) -> ATAP:
     """Baseline "Recon. NBV" (Breyer et al. 2022 / active_grasp): TSDF (40³ over 0.3 m) volumetric
     information gain of rear-side target-box voxels, v* = argmax gain, stop when gain < min_gain or at
     T; then ATAP's affordance prediction and grasp pipeline on the accumulated cloud."""
-    return ATAP(config, robot=robot, view_policy=ReconNBVPlanner(config.planner, ReconConfig()))
+    return ATAP(config, robot=robot, view_policy=ReconNBVPlanner(config.planner, config.recon))
 
 
 def _semantic(config: ATAPConfig, robot, world, scene) -> ATAP:
     """Baseline "Semantic NBV" (APeG-like): maximise newly visible, unoccluded target surface (not the
     affordance) − w_c c_move; stop as soon as the fixed-view affordance grounding finds the affordance in
     the current view (grasp on it), else at T."""
-    return ATAP(config, robot=robot, view_policy=SemanticNBVPlanner(config.planner, GroundingConfig()))
+    return ATAP(config, robot=robot, view_policy=SemanticNBVPlanner(config.planner, config.grounding))
 
 
 def _oracle(config: ATAPConfig, robot, world, scene) -> ATAP:
     """Bound "oracle-nbv" (EXPLICITLY ORACLE, reads simulator GT): views maximise newly visible GT
     affordance points, stop at ≥ 80 % seen / no gain / T, grasp ranked with the GT affordance points."""
-    from atap.episode.oracle import OracleConfig, OracleViewPlanner
+    from atap.episode.oracle import OracleViewPlanner
 
     if world is None or scene is None:
         raise ConfigError("oracle-nbv reads the simulator's ground truth: it needs the world and the scene")
     return ATAP(config, robot=robot,
-                view_policy=OracleViewPlanner(world, scene.target_id, config.planner, OracleConfig()))
+                view_policy=OracleViewPlanner(world, scene.target_id, config.planner, config.oracle))
 
 
 METHODS: dict[str, Callable] = {
@@ -111,10 +111,21 @@ def _check(method: str) -> None:
         raise ConfigError(f"unknown method {method!r}; registered: {sorted(METHODS)}")
 
 
+#: The baseline config sections each method reads; the others are reset to their defaults in the
+#: effective config, so overriding e.g. ``recon.min_gain`` changes only recon-nbv's rows (and hash).
+BASELINE_SECTIONS = {"recon-nbv": ("recon",), "fixed-view": ("grounding",), "semantic-nbv": ("grounding",),
+                     "oracle-nbv": ("oracle",)}
+_ALL_BASELINE_SECTIONS = ("recon", "grounding", "oracle")
+
+
 def effective_config(method: str, config: ATAPConfig) -> ATAPConfig:
     """The ATAPConfig ``method`` actually runs with, given the requested ``config`` (T = 0 for
-    fixed-view and atap-no-active, K = 1 for atap-single-hyp; unchanged otherwise)."""
+    fixed-view and atap-no-active, K = 1 for atap-single-hyp; baseline sections it does not read
+    at their defaults; otherwise unchanged)."""
     _check(method)
+    used = BASELINE_SECTIONS.get(method, ())
+    default = ATAPConfig()
+    config = config.replace(**{s: getattr(default, s) for s in _ALL_BASELINE_SECTIONS if s not in used})
     if method in ("fixed-view", "atap-no-active"):
         return _with_T(config, 0)
     if method == "atap-single-hyp":
@@ -123,20 +134,14 @@ def effective_config(method: str, config: ATAPConfig) -> ATAPConfig:
     return config
 
 
-def method_params(method: str) -> dict:
-    """JSON-able parameters of the method's own policy (beyond ATAPConfig); {} for ATAP variants."""
+def method_params(method: str, config: ATAPConfig | None = None) -> dict:
+    """JSON-able parameters of the method's own policy: its baseline config sections (from
+    ``config``, default ATAPConfig()), or the random-nbv rng recipe; {} for ATAP variants."""
     _check(method)
-    if method == "recon-nbv":
-        return {"recon": ReconConfig().to_dict()}
-    if method in ("fixed-view", "semantic-nbv"):
-        return {"grounding": GroundingConfig().to_dict()}
-    if method == "oracle-nbv":
-        from atap.episode.oracle import OracleConfig
-
-        return {"oracle": OracleConfig().to_dict()}
+    config = config or ATAPConfig()
     if method == "random-nbv":
         return {"rng": "default_rng([config.seed, scene.seed, 7])"}
-    return {}
+    return {s: getattr(config, s).to_dict() for s in BASELINE_SECTIONS.get(method, ())}
 
 
 def describe_method(method: str, config: ATAPConfig | None = None) -> dict:
@@ -145,7 +150,7 @@ def describe_method(method: str, config: ATAPConfig | None = None) -> dict:
     cfg = effective_config(method, config or ATAPConfig())
     doc = " ".join((METHODS[method].__doc__ or "").split())
     return {"id": method, "doc": doc, "oracle": method in ORACLE_METHODS, "config": cfg.to_dict(),
-            "config_hash": cfg.hash(), "params": method_params(method)}
+            "config_hash": cfg.hash(), "params": method_params(method, cfg)}
 
 
 def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:

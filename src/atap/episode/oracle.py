@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from atap.episode.config import OracleConfig
 from atap.errors import ConfigError
 from atap.geometry.raycast import RayScene
 from atap.geometry.transforms import apply
@@ -33,21 +34,6 @@ from atap.sim.gt_visibility import visible_points
 REASON_ORACLE_SEEN = "oracle_seen"
 REASON_NO_GAIN = "no_gain"
 SOURCE_ORACLE = "oracle-gt"
-
-
-@dataclass(frozen=True)
-class OracleConfig:
-    """Stopping rule of the oracle."""
-
-    seen_fraction: float = 0.8
-    """Stop once this fraction of the GT affordance points has been visible in an acquired frame."""
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.seen_fraction <= 1.0:
-            raise ConfigError(f"OracleConfig: seen_fraction must be in (0, 1], got {self.seen_fraction!r}")
-
-    def to_dict(self) -> dict:
-        return {"seen_fraction": self.seen_fraction}
 
 
 def gt_scene(world) -> RayScene:

@@ -43,7 +43,7 @@ class EpisodeSpec:
     seed: int
     method: str
     config: dict = field(hash=False, compare=False)
-    """ATAPConfig.to_dict() of the config given to the method."""
+    """ATAPConfig.to_dict() of the method's effective config (``effective_config``)."""
     config_hash: str = ""
     objects: str | None = None
     """Absolute path of the --objects YAML (workers may run in another directory)."""
@@ -67,9 +67,11 @@ def _file_sha(path: str) -> str:
 
 def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config=None,
                   objects_file: str | None = None, with_trace: bool = False) -> list[EpisodeSpec]:
-    """The episodes of a study in a fixed order (task, seed, method); validates ids up front."""
+    """The episodes of a study in a fixed order (task, seed, method); validates ids up front. Each
+    episode carries its method's effective config and hash (:func:`atap.episode.methods.effective_config`),
+    so an override of one baseline's section re-runs only that baseline."""
     from atap.episode.config import ATAPConfig
-    from atap.episode.methods import METHODS
+    from atap.episode.methods import METHODS, effective_config
     from atap.sim.scenes import TASKS
 
     config = config or ATAPConfig()
@@ -83,12 +85,13 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
         raise ConfigError("a benchmark needs at least one task, seed and method")
     objects = os.path.abspath(objects_file) if objects_file else None
     sha = _file_sha(objects) if objects else None
-    cfg, h = config.to_dict(), config.hash()
+    effective = {m: effective_config(m, config) for m in methods}
+    cfgs = {m: (c.to_dict(), c.hash()) for m, c in effective.items()}
     seen, specs = set(), []
     for task in tasks:
         for seed in seeds:
             for method in methods:
-                spec = EpisodeSpec(task, int(seed), method, cfg, h, objects, sha, with_trace)
+                spec = EpisodeSpec(task, int(seed), method, *cfgs[method], objects, sha, with_trace)
                 if spec.key not in seen:
                     seen.add(spec.key)
                     specs.append(spec)

@@ -14,7 +14,7 @@ status                 "ok" | "error"
 error                  null, or {"type", "message", "traceback" (last 2000 chars),
                        "where": "scene" | "episode" | "lost"}
 task, seed, method     the episode's inputs (method = a METHODS id)
-config, config_hash    the ATAPConfig given to the method (``to_dict()``) and its ``hash()``
+config, config_hash    the method's effective ATAPConfig (``to_dict()``) and its ``hash()``
 objects, objects_sha   the ``--objects`` YAML path and the sha1 of its content (null: built-in)
 gs, fgs                grasp success / functional grasp success (false on error rows)
 steps                  viewpoint adjustments after the initial view (null when no episode ran)
