@@ -11,14 +11,14 @@ import yaml
 
 from atap.errors import ConfigError
 from atap.grasping.config import AntipodalConfig, RankingConfig
-from atap.perception.config import PerceptionConfig
+from atap.perception.config import PerceptionConfig, _Stage
 from atap.planning.baselines import GroundingConfig
 from atap.planning.config import PlannerConfig
 from atap.planning.recon import ReconConfig
 
 
 @dataclass(frozen=True)
-class OracleConfig:
+class OracleConfig(_Stage):
     """Stopping rule of the ``oracle-nbv`` bound (its planner lives in :mod:`atap.episode.oracle`)."""
 
     seen_fraction: float = 0.8
@@ -27,16 +27,6 @@ class OracleConfig:
     def __post_init__(self) -> None:
         if not 0.0 < self.seen_fraction <= 1.0:
             raise ConfigError(f"OracleConfig: seen_fraction must be in (0, 1], got {self.seen_fraction!r}")
-
-    def to_dict(self) -> dict:
-        return {"seen_fraction": self.seen_fraction}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "OracleConfig":
-        unknown = set(d) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ConfigError(f"OracleConfig: unknown keys {sorted(unknown)}")
-        return cls(**d)
 
 
 @dataclass(frozen=True)

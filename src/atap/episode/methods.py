@@ -115,7 +115,7 @@ def _check(method: str) -> None:
 #: effective config, so overriding e.g. ``recon.min_gain`` changes only recon-nbv's rows (and hash).
 BASELINE_SECTIONS = {"recon-nbv": ("recon",), "fixed-view": ("grounding",), "semantic-nbv": ("grounding",),
                      "oracle-nbv": ("oracle",)}
-_ALL_BASELINE_SECTIONS = ("recon", "grounding", "oracle")
+_ALL_BASELINE_SECTIONS = tuple(sorted({s for used in BASELINE_SECTIONS.values() for s in used}))
 
 
 def effective_config(method: str, config: ATAPConfig) -> ATAPConfig:

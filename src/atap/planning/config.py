@@ -58,7 +58,8 @@ class PlannerConfig:
     """Which part of A^(k*) r_t counts: "all" (the paper's Eq., every predicted affordance point) or
     "reachable" (default: the verified points plus the unverified ones some feasible, unvisited
     candidate view would see under h_k* and no frame has seen through; the underside on the table,
-    faces behind fixed clutter and refuted points, which no view can verify, are left out). With "all", flat objects never reach r_t < τ_r."""
+    faces behind fixed clutter and refuted points, which no view can verify, are left out).
+    With "all", flat objects never reach r_t < τ_r."""
 
     eps: float = 1e-6
     """ε: stability constant in q_ver's denominator |A| + ε, in r_t, and the clip of q̄ to

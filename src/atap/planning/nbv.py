@@ -19,7 +19,7 @@ from atap.perception.types import Box, Hypothesis
 from atap.planning.candidates import feasibility_summary, feasible_views, view_candidates
 from atap.planning.config import PlannerConfig, PlanningInputError
 from atap.planning.termination import REASON_VERIFIED, should_terminate, unverified_ratio
-from atap.planning.verification import contradicted_points, partition_affordance
+from atap.planning.verification import depth_evidence
 from atap.planning.visibility import build_occlusion_scene, visible_from_views
 from atap.robot import ReachabilityChecker, ReachResult
 
@@ -92,7 +92,7 @@ def reachable_unverified_ratio(S: np.ndarray, reachable: np.ndarray, eps: float 
 
     S: (|A^(k*)|,) verified mask; reachable: (|A^(k*)|,) unverified points some feasible, unvisited
     candidate would see (:func:`visible_unverified`), minus those a frame already saw through
-    (:func:`~atap.planning.verification.contradicted_points`). Points no candidate can observe (the
+    (the seen-through mask of :func:`~atap.planning.verification.depth_evidence`). Points no candidate can observe (the
     underside on the table, faces behind fixed clutter) or already refuted are excluded: no view can
     verify them."""
     n_s, n_r = int(np.sum(S)), int(np.sum(reachable))
@@ -340,8 +340,9 @@ class ViewPlanner:
         timings = {"verification": 0.0, "feasibility": 0.0, "view_scoring": 0.0}
 
         t0 = time.perf_counter()
-        parts = [partition_affordance(h, frames, cfg.eps_d) for h in hypotheses]
-        S, U = [p[0] for p in parts], [p[1] for p in parts]
+        evidence = [depth_evidence(h.affordance_points, frames, cfg.eps_d, "hypothesis.affordance_points")
+                    for h in hypotheses]
+        S, U = [e[0] for e in evidence], [~e[0] for e in evidence]
         r_t, k_star = unverified_ratio(S, U, w, cfg.eps)
         timings["verification"] = time.perf_counter() - t0
 
@@ -374,7 +375,7 @@ class ViewPlanner:
         T_feas = cands[feas]
         counts, reachable = visible_unverified(hypotheses, U, boxes, T_feas, K_cam, shape, cfg)
         if cfg.r_t_scope == "reachable":
-            seen_through = contradicted_points(hypotheses[k_star].affordance_points, frames, cfg.eps_d)
+            seen_through = evidence[k_star][1]
             dec.r_t = reachable_unverified_ratio(S[k_star], reachable[k_star] & ~seen_through, cfg.eps)
             if should_terminate(dec.r_t, H, t, cfg) == (True, REASON_VERIFIED):
                 timings["view_scoring"] = time.perf_counter() - t0

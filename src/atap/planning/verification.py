@@ -48,15 +48,21 @@ def depth_consistent(points: np.ndarray, frame: Observation, eps_d: float) -> np
         return np.abs(depth_residual(points, frame)) <= eps_d
 
 
-def contradicted_points(points: np.ndarray, frames: Sequence[Observation], eps_d: float) -> np.ndarray:
-    """(N,) bool: in at least one frame the measured depth lies beyond the point by more than ε_d
-    (z_proj < D − ε_d: the camera saw through it, so no later view can verify it)."""
-    p = _as_points(points)
-    out = np.zeros(len(p), bool)
+def depth_evidence(points: np.ndarray, frames: Sequence[Observation], eps_d: float, name: str = "points"
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(verified, seen_through), (N,) bool each, from one projection of points (N, 3) per frame.
+
+    verified: |z_proj − D(u, v)| <= ε_d in at least one frame; seen_through: z_proj < D − ε_d in at
+    least one frame (the camera saw past the point, so no later view can verify it).
+    """
+    p = _as_points(points, name)
+    verified, seen_through = np.zeros(len(p), bool), np.zeros(len(p), bool)
     for f in frames:
+        r = depth_residual(p, f)
         with np.errstate(invalid="ignore"):
-            out |= depth_residual(p, f) < -eps_d
-    return out
+            verified |= np.abs(r) <= eps_d
+            seen_through |= r < -eps_d
+    return verified, seen_through
 
 
 def verify_points(points: np.ndarray, frames: Sequence[Observation], eps_d: float) -> np.ndarray:
@@ -64,11 +70,12 @@ def verify_points(points: np.ndarray, frames: Sequence[Observation], eps_d: floa
 
     points: (N, 3) base frame; frames: the frames acquired up to step t. Vectorised per frame.
     """
-    p = _as_points(points)
-    out = np.zeros(len(p), bool)
-    for f in frames:
-        out |= depth_consistent(p, f, eps_d)
-    return out
+    return depth_evidence(points, frames, eps_d)[0]
+
+
+def contradicted_points(points: np.ndarray, frames: Sequence[Observation], eps_d: float) -> np.ndarray:
+    """(N,) bool: some frame saw through the point (z_proj < D − ε_d; see :func:`depth_evidence`)."""
+    return depth_evidence(points, frames, eps_d)[1]
 
 
 def partition_affordance(hypothesis: Hypothesis, frames: Sequence[Observation], eps_d: float
@@ -77,6 +84,5 @@ def partition_affordance(hypothesis: Hypothesis, frames: Sequence[Observation], 
 
     S^(k)_t: verified points; U^(k)_t = A^(k)_t \\ S^(k)_t.
     """
-    A = _as_points(hypothesis.affordance_points, "hypothesis.affordance_points")
-    S = verify_points(A, frames, eps_d)
+    S = depth_evidence(hypothesis.affordance_points, frames, eps_d, "hypothesis.affordance_points")[0]
     return S, ~S
