@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, fields, replace
 import yaml
 
 from atap.errors import ConfigError
-from atap.grasping.config import AntipodalConfig, RankingConfig
+from atap.grasping.config import AntipodalConfig, RankingConfig, SingleViewConfig
 from atap.perception.config import PerceptionConfig, _Stage
 from atap.planning.baselines import GroundingConfig
 from atap.planning.config import PlannerConfig
@@ -37,8 +37,10 @@ class ATAPConfig:
     """Target cloud, shape prior, registration (K, λ_G, λ_R), affordance (γ)."""
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     """NBV candidates, verification ε_d, score weights, termination τ_r, τ_H, T."""
+    single_view: SingleViewConfig = field(default_factory=SingleViewConfig)
+    """Default grasp generator (single-view proposals: one observed contact region)."""
     antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
-    """Default grasp generator (antipodal sampler)."""
+    """Grasp generator "antipodal" (needs both opposite faces observed or imagined)."""
     ranking: RankingConfig = field(default_factory=RankingConfig)
     """Q(g) weights λ1..λ3 and σ_c, σ_n."""
     recon: ReconConfig = field(default_factory=ReconConfig)
@@ -51,15 +53,16 @@ class ATAPConfig:
     """Task parser id: "keyword" (offline knowledge base) or "chat" (OpenAI-compatible endpoint)."""
     mask_provider: str = "sim"
     """Mask provider id: "sim" (simulator segmentation) or "geometric" (plane + clustering, real data)."""
-    grasp_generator: str = "antipodal"
-    """Grasp generator id: "antipodal" (configured by ``antipodal``) or "contact-graspnet" (extra ``cgn``)."""
+    grasp_generator: str = "single-view"
+    """Grasp generator id: "single-view" (configured by ``single_view``), "antipodal" (by ``antipodal``)
+    or "contact-graspnet" (extra ``cgn``, by ``grasp_generator_options``)."""
     grasp_generator_options: dict = field(default_factory=dict)
     """Keyword config of a non-antipodal grasp generator (e.g. ContactGraspNetConfig fields)."""
     grasp_completion_radius: float = 0.02
-    """Grasp sampling cloud = observed target ∪ the best hypothesis' registered completion points
-    within this distance (m) of the affordance used for grasping (0 disables: observed cloud only,
-    as in the paper). The sampler needs both contact sides; the verified hypothesis supplies the
-    unobserved side of a handle the views saw from one side only."""
+    """Imagination in the grasp: the best hypothesis' registered completion points within this
+    distance (m) of the affordance used for grasping join the grasp cloud as imagined surface (0
+    disables: observed geometry only, as the paper's AnyGrasp; method ``atap-observed-grasp``). They
+    supply the unseen side of a part: its far contact, its cross-section width, finger collisions."""
     grasp_completion_gap: float = 0.008
     """Completion points closer than this (m) to an observed target point are dropped, so the
     completion only fills surfaces the views missed (no doubled, misregistered sheets)."""
@@ -69,7 +72,7 @@ class ATAPConfig:
     """Seed of the session's numpy Generator (grasp sampling)."""
 
     _SECTIONS = {"perception": PerceptionConfig, "planner": PlannerConfig,
-                 "antipodal": AntipodalConfig, "ranking": RankingConfig,
+                 "single_view": SingleViewConfig, "antipodal": AntipodalConfig, "ranking": RankingConfig,
                  "recon": ReconConfig, "grounding": GroundingConfig, "oracle": OracleConfig}
 
     def __post_init__(self) -> None:

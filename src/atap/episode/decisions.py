@@ -46,7 +46,7 @@ class GraspDecision:
     affordance_source: "verified" (A_ver = S^(k*)), "best-hypothesis" (nothing verified: A^(k*)
     predicted affordance used — a recorded fallback), "none" (no affordance: grasp quality only),
     or a baseline's own source: "imagined" (atap-no-active), "visible-affordance" / "visible-target"
-    (fixed-view), "grounded" (semantic-nbv), "oracle-gt" (oracle-nbv).
+    (fixed-view), "grounded" (semantic-nbv), "oracle-gt" (oracle-nbv), "gt-mesh" (gt-grasp).
     ok False means no grasp could be selected; ``reason`` says why.
     """
 

@@ -91,6 +91,21 @@ def _oracle(config: ATAPConfig, robot, world, scene) -> ATAP:
                 view_policy=OracleViewPlanner(world, scene.target_id, config.planner, config.oracle))
 
 
+def _observed_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Ablation "w/o imagination in the grasp": ATAP's views and termination, but the grasp stage
+    sees observed geometry only (grasp_completion_radius = 0, like the paper's AnyGrasp on the
+    accumulated cloud), so the report separates what imagination adds to the grasp from what it adds
+    to view choice."""
+    return ATAP(effective_config("atap-observed-grasp", config), robot=robot)
+
+
+def _gt_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Bound "gt-grasp" (EXPLICITLY ORACLE, reads simulator GT): no perception and no views; executes
+    the best GT-planned on-affordance grasp of the scene (``atap.sim.scenes.gt_affordance_grasps``,
+    GT meshes, verified with the execution settings). The ceiling the world allows."""
+    raise ConfigError("gt-grasp runs no session: run it with atap.episode.sim_episode.run_episode")
+
+
 METHODS: dict[str, Callable] = {
     "atap": _atap,
     "fixed-view": _fixed_view,
@@ -100,10 +115,12 @@ METHODS: dict[str, Callable] = {
     "atap-single-hyp": _single_hyp,
     "random-nbv": _random,
     "oracle-nbv": _oracle,
+    "atap-observed-grasp": _observed_grasp,
+    "gt-grasp": _gt_grasp,
 }  #: method id -> builder(config, robot, world, scene) -> ATAP
 
 #: Methods whose results depend on simulator ground truth beyond evaluation (bounds, not robot methods).
-ORACLE_METHODS = frozenset({"oracle-nbv"})
+ORACLE_METHODS = frozenset({"oracle-nbv", "gt-grasp"})
 
 
 def _check(method: str) -> None:
@@ -128,6 +145,8 @@ def effective_config(method: str, config: ATAPConfig) -> ATAPConfig:
     config = config.replace(**{s: getattr(default, s) for s in _ALL_BASELINE_SECTIONS if s not in used})
     if method in ("fixed-view", "atap-no-active"):
         return _with_T(config, 0)
+    if method == "atap-observed-grasp":
+        return config.replace(grasp_completion_radius=0.0)
     if method == "atap-single-hyp":
         return config.replace(perception=replace(config.perception,
                                                  registration=replace(config.perception.registration, K=1)))

@@ -94,8 +94,8 @@ class Session:
         self.masks.reset()
         self.perception = PerceptionPipeline(config.perception)
         self.view_policy = view_policy if view_policy is not None else ViewPlanner(config.planner)
-        options = (config.antipodal.to_dict() if config.grasp_generator == "antipodal"
-                   else dict(config.grasp_generator_options))
+        own = {"antipodal": config.antipodal, "single-view": config.single_view}.get(config.grasp_generator)
+        options = own.to_dict() if own is not None else dict(config.grasp_generator_options)
         self.grasp_generator = make_grasp_generator(config.grasp_generator, **options)
         self.frames: list[Observation] = []
         self.target_masks: list[np.ndarray] = []
@@ -214,34 +214,40 @@ class Session:
         rec.notes.append("fallback: no verified affordance point; using the best hypothesis' predicted affordance")
         return A, "best-hypothesis"
 
-    def _grasp_cloud(self, plan, A: np.ndarray, rec: StepRecord) -> tuple[np.ndarray, np.ndarray]:
-        """(N, 3) grasp sampling cloud and (N,) view ids: the observed target plus, near the grasp
-        affordance A, the best hypothesis' registered completion (view id of the nearest camera)."""
+    def _imagined_points(self, plan, A: np.ndarray, rec: StepRecord) -> np.ndarray:
+        """(I, 3) the best hypothesis' registered completion within ``grasp_completion_radius`` of the
+        grasp affordance A and farther than ``grasp_completion_gap`` from every observed target point
+        (the surfaces the views missed; no doubled, misregistered sheets)."""
         state, radius = self.state, self.config.grasp_completion_radius
         if radius <= 0 or len(A) == 0 or not state.hypotheses:
-            return state.points, state.view_ids
+            return np.zeros((0, 3))
         comp = state.hypotheses[plan.k_star].points
         near = cKDTree(A).query(comp, distance_upper_bound=radius)[0] < radius
         gap = self.config.grasp_completion_gap
         if gap > 0 and len(state.points):
             near &= cKDTree(state.points).query(comp, distance_upper_bound=gap)[0] >= gap
-        if not near.any():
-            return state.points, state.view_ids
-        cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
-        extra = comp[near]
-        vids = np.argmin(np.linalg.norm(extra[:, None] - cams[None], axis=2), axis=1)
-        rec.notes.append(f"grasp cloud: {len(state.points)} observed + {len(extra)} completion points near the affordance")
-        return np.concatenate([state.points, extra]), np.concatenate([state.view_ids, vids]).astype(state.view_ids.dtype)
+        if near.any():
+            rec.notes.append(f"grasp cloud: {len(state.points)} observed + {int(near.sum())} imagined completion "
+                             "points near the affordance")
+        return comp[near]
 
     def _select_grasp(self, plan, rec: StepRecord) -> GraspDecision:
         t0 = time.perf_counter()
         A_ver, source = self._affordance_for_grasp(plan, rec)
         self.grasp_affordance = A_ver
         cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
-        points, view_ids = self._grasp_cloud(plan, A_ver, rec)
+        points, view_ids = self.state.points, self.state.view_ids
+        imagined = self._imagined_points(plan, A_ver, rec)
+        hints = {"frames": self.frames, "focus_points": A_ver if len(A_ver) else None}
+        if self.grasp_generator.kind == "single-view":       # keeps imagined surface apart from observed seeds
+            hints["imagined_points"] = imagined
+        elif len(imagined):                                  # other generators sample the union
+            vids = np.argmin(np.linalg.norm(imagined[:, None] - cams[None], axis=2), axis=1)
+            points = np.concatenate([points, imagined])
+            view_ids = np.concatenate([view_ids, vids]).astype(view_ids.dtype)
         try:
             cands = self.grasp_generator.generate(points, self.scene_points(), self.rng,
-                                                  camera_positions=cams, view_ids=view_ids)
+                                                  camera_positions=cams, view_ids=view_ids, **hints)
         except PerceptionError as e:
             rec.notes.append(f"grasp generation failed: {e}")
             return GraspDecision(None, 0.0, 0.0, affordance_source=source, ok=False, reason=f"grasp_generation: {e}",

@@ -124,10 +124,26 @@ def run_session_in_world(world, scene, method, config, instruction: str | None =
     return session, decision, poses
 
 
+def gt_grasp_decision(world, scene) -> GraspDecision:
+    """The ``gt-grasp`` bound's decision: the best GT-planned on-affordance grasp (ORACLE: GT meshes),
+    the scene sampler's own solvability planner run with a larger check budget."""
+    from atap.sim.scenes import gt_affordance_grasps
+
+    t0 = time.perf_counter()
+    grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1)
+    terms = {"t_gt_planning_s": time.perf_counter() - t0}
+    if not grasps:
+        return GraspDecision(None, 0.0, 0.0, terms, "gt-mesh", ok=False, reason="no GT grasp passed the checks",
+                             step=0, termination="gt")
+    g = grasps[0]
+    return GraspDecision(g.T_base_grasp, g.width, g.quality, terms, "gt-mesh", step=0, termination="gt")
+
+
 def run_episode(world, scene, method: str = "atap", config=None, instruction: str | None = None,
                 progress=None, execute: bool = True) -> EpisodeResult:
     """One episode: closed loop with ``method`` from the initial view, then execute its grasp
-    (``execute=False`` stops after the decision: GS/FGS are then False and execution is empty)."""
+    (``execute=False`` stops after the decision: GS/FGS are then False and execution is empty).
+    ``gt-grasp`` runs no session: it executes :func:`gt_grasp_decision`."""
     from atap.episode.config import ATAPConfig
 
     config = config or ATAPConfig()
@@ -135,7 +151,10 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     target = scene.target_id
     session, decision, poses, perception_ok, notes = None, None, [], True, []
     try:
-        session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress)
+        if method == "gt-grasp":
+            decision, poses = gt_grasp_decision(world, scene), [world.camera_pose()]
+        else:
+            session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress)
     except AtapError as e:
         perception_ok = False
         notes.append(f"{type(e).__name__}: {e}")
@@ -145,6 +164,8 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     predicted = None  # the affordance the grasp was ranked with (ATAP: A_ver or its fallback; baselines: theirs)
     if session is not None and getattr(session, "grasp_affordance", None) is not None and len(session.grasp_affordance):
         predicted = session.grasp_affordance
+    elif method == "gt-grasp":
+        predicted = world.affordance_points_world(target)
     elif session is not None and session.state is not None and session.state.hypotheses:
         plan = session.last_plan
         predicted = session.state.hypotheses[plan.k_star if plan is not None else 0].affordance_points
@@ -157,6 +178,9 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     stage, reason = classify_failure(gt_affordance, decision, outcome, perception_ok, predicted)
     timings: dict = {"loop": loop_time, "execution": exec_time, "total": time.perf_counter() - t0}
     trace = [r.to_dict() for r in session.trace] if session is not None else []
+    if method == "gt-grasp" and isinstance(decision, GraspDecision):
+        trace = [{"t": 0, "n_frames": 1, "decision": "grasp", "termination": "gt", "timings": dict(decision.terms),
+                  "notes": [f"gt-grasp (ORACLE): GT-planned grasp on the GT mesh; {decision.reason or 'found'}"]}]
     for rec in trace:
         for k, v in rec["timings"].items():
             timings[f"stage.{k}"] = timings.get(f"stage.{k}", 0.0) + float(v)

@@ -37,12 +37,12 @@ from atap.eval.results import RESULTS_FILE, read_results, read_runs
 Z95 = 1.959963984540054
 TASK_ORDER = ("mug-pour", "knife-cut", "scissors-cut")
 METHOD_ORDER = ("fixed-view", "recon-nbv", "semantic-nbv", "atap-no-active", "atap-single-hyp", "atap",
-                "oracle-nbv", "random-nbv")
+                "atap-observed-grasp", "oracle-nbv", "gt-grasp", "random-nbv")
 FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
 STAGE_LABELS = {"target_localisation": "target localisation", "affordance_prediction": "affordance prediction",
                 "grasp_selection": "grasp selection", "grasp_execution": "grasp execution"}
 BINS = ("low", "moderate", "high")
-ABLATION_METHODS = ("atap", "atap-single-hyp", "atap-no-active")
+ABLATION_METHODS = ("atap", "atap-single-hyp", "atap-no-active", "atap-observed-grasp")
 
 #: The paper's Table I (ManiSkill3, 100 scenes per task): method id -> task -> (GS, FGS, Steps).
 PAPER_TABLE_I = {

@@ -62,6 +62,23 @@ def project_to_pixels(points_base: np.ndarray, K: np.ndarray, T_base_cam: np.nda
     return np.stack([iv, iu], axis=1), z, inside
 
 
+def depth_residual(points_base: np.ndarray, depth: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
+    """(N,) z_proj − D(u, v) of base-frame points (N, 3) projected into a depth image (H, W).
+
+    NaN where the projection is not valid (behind the camera, outside the image, or D(u, v) not
+    finite and > 0). < 0: the camera saw past the point (free space); > 0: hidden behind a surface.
+    """
+    p = np.asarray(points_base, float).reshape(-1, 3)
+    if len(p) == 0:
+        return np.zeros(0)
+    depth = np.asarray(depth)
+    vu, z, inside = project_to_pixels(p, np.asarray(K, float), np.asarray(T_base_cam, float), depth.shape)
+    D = depth[vu[:, 0], vu[:, 1]].astype(float)
+    with np.errstate(invalid="ignore"):
+        valid = inside & np.isfinite(D) & (D > 0)
+    return np.where(valid, z - D, np.nan)
+
+
 def opengl_view_matrix(T_base_cam: np.ndarray) -> list[float]:
     """PyBullet viewMatrix (column-major 16 floats) for an OpenCV camera pose."""
     T_glcam_base = T_GL_CV @ invert(T_base_cam)

@@ -258,12 +258,13 @@ class AntipodalGraspGenerator:
         return free, closing.sum(axis=1)
 
     def generate(self, target_points: np.ndarray, scene_points: np.ndarray | None, rng: np.random.Generator, *,
-                 camera_positions: np.ndarray | None = None, view_ids: np.ndarray | None = None
-                 ) -> list[GraspCandidate]:
+                 camera_positions: np.ndarray | None = None, view_ids: np.ndarray | None = None,
+                 frames=None, focus_points=None) -> list[GraspCandidate]:
         """Grasps (base frame, sorted by quality s, descending) on target_points (N, 3).
 
         scene_points (M, 3) | None: other observed points (objects, table) for collision only.
         camera_positions (C, 3) / view_ids (N,): optional, for normal orientation and approach preference.
+        frames / focus_points: accepted for the GraspGenerator protocol and not used (pairs need both faces).
         Returns [] when no pair survives; :meth:`generate_with_info` says at which stage.
         Raises PerceptionError when fewer than ``min_target_points`` finite points are given,
         InvalidObservationError for arrays that are not (N, 3), ConfigError for a bad rng / view_ids.
@@ -273,7 +274,8 @@ class AntipodalGraspGenerator:
 
     def generate_with_info(self, target_points: np.ndarray, scene_points: np.ndarray | None,
                            rng: np.random.Generator, *, camera_positions: np.ndarray | None = None,
-                           view_ids: np.ndarray | None = None) -> tuple[list[GraspCandidate], dict[str, Any]]:
+                           view_ids: np.ndarray | None = None, frames=None, focus_points=None
+                           ) -> tuple[list[GraspCandidate], dict[str, Any]]:
         """Like :meth:`generate`, plus a dict of per-stage counts, timings and, when empty, ``reason``."""
         cfg = self.config
         t0 = time.perf_counter()

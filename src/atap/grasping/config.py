@@ -172,6 +172,10 @@ class RankingConfig:
     """σ_c (m): distance scale of φ_cen = exp(-d_cen² / 2σ_c²)."""
     sigma_n: float = 0.01
     """σ_n (m): distance scale of φ_near = exp(-d_near² / 2σ_n²)."""
+    affordance_gate: float | None = 0.01
+    """Affordance-gated ranking: candidates whose contacts (the centre, for a generator without
+    contacts) all lie within this distance (m) of A_ver rank before every other candidate, then by
+    Q(g). None = the paper's plain Q(g) order (``--set ranking.affordance_gate=null``)."""
     top_k: int | None = None
     """Stop once this many feasible grasps are collected (feasible_fn is called lazily in Q order);
     None ranks and checks all."""
@@ -185,6 +189,8 @@ class RankingConfig:
                               "(paper: 0.6, 0.3, 0.1)")
         _positive("sigma_c", self.sigma_c)
         _positive("sigma_n", self.sigma_n)
+        if self.affordance_gate is not None:
+            _positive("affordance_gate", self.affordance_gate)
         if self.top_k is not None:
             _int_at_least("top_k", self.top_k, 1)
         if self.max_feasibility_checks is not None:
@@ -196,5 +202,108 @@ class RankingConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "RankingConfig":
+        """Build from a dict; unknown keys raise ConfigError listing the known fields."""
+        return _from_dict(cls, d)
+
+
+@dataclass(frozen=True)
+class SingleViewConfig:
+    """Settings of :class:`atap.grasping.single_view.SingleViewGraspGenerator`: grasps anchored at one
+    observed target point (AnyGrasp / GPD style), width from the local cross-section, fingers checked
+    against observed points and the free space the depth frames prove empty."""
+
+    voxel_size: float = 0.003
+    """Target cloud downsampling voxel edge (m) before normals and seeding; 0 disables."""
+    normal_radius: float = 0.008
+    """Open3D hybrid KD-tree radius (m) of the seed normals (the approach reference)."""
+    n_seeds: int = 96
+    """Seed points g is anchored at (rng, without replacement)."""
+    focus_fraction: float = 0.75
+    """Share of the seeds drawn within ``focus_radius`` of the focus points (the affordance the grasp
+    will be ranked with) when the caller gives them; the rest are drawn from the whole target."""
+    focus_radius: float = 0.02
+    """Distance (m) from a focus point within which a target point may be a focus seed."""
+    tilt_deg: tuple[float, ...] = (0.0, 35.0, 70.0)
+    """Approach tilts (deg) away from the seed's inward normal -n; each non-zero tilt at 4 azimuths."""
+    n_closing_angles: int = 6
+    """Closing axes per approach, evenly spaced over 180° in the plane ⊥ approach."""
+    depths: tuple[float, ...] = (-0.007, 0.004, 0.016)
+    """Distances (m) the fingertip-pad centre goes past the seed along the approach (AnyGrasp: 1–4 cm);
+    negative keeps it short of the seed (the pad still reaches ``tip_extension`` further: low parts)."""
+    bin_size: float = 0.002
+    """Bin (m) of the cross-section profile along the closing axis."""
+    gap: float = 0.006
+    """An empty run this long (m) along the closing axis ends the seed's cross-section."""
+    width_margin: float = 0.012
+    """Opening added to the cross-section width (m) (margin/2 clearance per finger)."""
+    max_opening: float = PANDA_MAX_OPENING
+    """Largest finger opening (m)."""
+    min_section: float = 0.002
+    """Narrowest cross-section (m) kept (thinner is a single noisy sheet)."""
+    collision_padding: float = 0.002
+    """Inflation (m) of the finger and palm boxes in the point collision test."""
+    approach_clearance: float = 0.05
+    """Swept pre-grasp volume (m) behind the palm along -z that must be clear."""
+    free_eps: float = 0.004
+    """A sample counts as seen free when some frame's depth lies this far (m) beyond it."""
+    max_unknown: float = 0.5
+    """Reject grasps whose finger volume is unknown (neither observed free nor occupied) above this share."""
+    support_points_ref: int = 15
+    """Target points between the fingers at which the support term saturates."""
+    quality_weights: tuple[float, float, float, float] = (0.3, 0.2, 0.2, 0.3)
+    """Weights (known-free finger volume, support, head-on approach, narrowest closing axis) of s; sum 1."""
+    collision_checks_per_seed: int = 12
+    """Per seed, only the cuts with the best head-on + narrowest-axis score go to the (costly) collision
+    and free-space tests."""
+    imagined_contact_penalty: float = 0.1
+    """Subtracted from s per contact that lies on an imagined (completion) point instead of an observed one."""
+    max_per_seed: int = 2
+    """Best grasps kept per seed."""
+    table_height: float = 0.0
+    """Support plane height (m) in the base frame."""
+    table_margin: float = 0.004
+    """Clearance (m) every hand-box corner keeps above the table plane."""
+    table_point_tolerance: float = 0.005
+    """Scene points below table_height + this (m) are the table (plane test, not point test)."""
+    collision_voxel_size: float = 0.007
+    """Collision cloud downsampling voxel (m); 0 disables."""
+    scene_crop_radius: float = 0.15
+    """Scene points farther (m, per axis) than this from the target's bounding box are ignored."""
+    min_target_points: int = 30
+    """Fewer valid target points than this raise PerceptionError."""
+    chunk_elements: int = 3_000_000
+    """Memory knob: largest (grasps x points) block evaluated at once."""
+
+    def __post_init__(self) -> None:
+        for name in ("normal_radius", "focus_radius", "bin_size", "gap", "max_opening", "free_eps",
+                     "scene_crop_radius"):
+            _positive(name, getattr(self, name))
+        for name in ("voxel_size", "width_margin", "min_section", "collision_padding", "approach_clearance",
+                     "imagined_contact_penalty",
+                     "table_margin", "table_point_tolerance", "collision_voxel_size"):
+            _positive(name, getattr(self, name), allow_zero=True)
+        if self.max_opening > PANDA_MAX_OPENING + 1e-9:
+            raise ConfigError(f"max_opening={self.max_opening}: exceeds the Panda hand's {PANDA_MAX_OPENING} m")
+        if not 0.0 <= self.focus_fraction <= 1.0:
+            raise ConfigError(f"focus_fraction={self.focus_fraction!r}: must be in [0, 1]")
+        if not 0.0 <= self.max_unknown <= 1.0:
+            raise ConfigError(f"max_unknown={self.max_unknown!r}: must be in [0, 1]")
+        if not self.tilt_deg or any(not (0.0 <= float(t) < 90.0) for t in self.tilt_deg):
+            raise ConfigError(f"tilt_deg={self.tilt_deg!r}: need tilts in [0, 90) degrees, e.g. (0, 35, 70)")
+        if not self.depths or any(not (math.isfinite(float(d)) and abs(d) < 0.05) for d in self.depths):
+            raise ConfigError(f"depths={self.depths!r}: need finite depths within ±0.05 m")
+        for name, low in (("n_seeds", 1), ("n_closing_angles", 1), ("collision_checks_per_seed", 1), ("support_points_ref", 1), ("max_per_seed", 1),
+                          ("min_target_points", 2), ("chunk_elements", 1000)):
+            _int_at_least(name, getattr(self, name), low)
+        w = tuple(self.quality_weights)
+        if len(w) != 4 or any((not math.isfinite(float(v))) or v < 0 for v in w) or abs(sum(w) - 1.0) > 1e-6:
+            raise ConfigError(f"quality_weights={self.quality_weights!r}: need 4 non-negative weights summing to 1")
+
+    def to_dict(self) -> dict:
+        """JSON-able dict of every field."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SingleViewConfig":
         """Build from a dict; unknown keys raise ConfigError listing the known fields."""
         return _from_dict(cls, d)

@@ -280,7 +280,7 @@ class ContactGraspNetGenerator:
 
     def generate(self, target_points: np.ndarray, scene_points: np.ndarray | None, rng: np.random.Generator, *,
                  camera_positions: np.ndarray | None = None, view_ids: np.ndarray | None = None,
-                 T_base_cam: np.ndarray | None = None) -> list[GraspCandidate]:
+                 T_base_cam: np.ndarray | None = None, frames=None, focus_points=None) -> list[GraspCandidate]:
         """Grasps (base frame, sorted by confidence, descending) on target_points (N, 3).
 
         scene_points (M, 3) | None: the other observed points (clutter, table), base frame; they are

@@ -66,10 +66,22 @@ def grasp_score_Q(s, phi_cen_, phi_near_, lambdas: tuple[float, float, float] = 
     return l1 * np.asarray(s, float) + l2 * np.asarray(phi_cen_, float) + l3 * np.asarray(phi_near_, float)
 
 
+def on_affordance(candidates: list[GraspCandidate], A_ver: np.ndarray, gate: float | None) -> np.ndarray:
+    """(G,) bool: every contact of the candidate (its centre when it has none) lies within ``gate`` (m)
+    of A_ver (M, 3). All False when gate is None or A_ver is empty (plain Q(g) order)."""
+    if gate is None or len(A_ver) == 0 or not candidates:
+        return np.zeros(len(candidates), bool)
+    pts = [c.contacts if c.contacts is not None else c.center[None] for c in candidates]
+    d, _ = cKDTree(A_ver).query(np.concatenate(pts))
+    ends = np.cumsum([len(p) for p in pts])
+    return np.array([np.all(seg <= gate) for seg in np.split(d, ends[:-1])])
+
+
 class RankedGrasp(NamedTuple):
     """One ranked grasp: (candidate, Q, terms). terms (all float()-able): s, phi_cen, phi_near,
     d_cen, d_near (m; nan when A_ver is empty), affordance_empty (bool), rank_by_Q (0-based position
-    before the feasibility filter), feasibility_checked (bool: feasible_fn accepted it)."""
+    before the feasibility filter), feasibility_checked (bool: feasible_fn accepted it),
+    on_affordance (bool: passed the affordance gate)."""
 
     candidate: GraspCandidate
     Q: float
@@ -81,7 +93,8 @@ FeasibleFn = Callable[[np.ndarray], "bool | ReachResult"]
 
 def rank_grasps(candidates: list[GraspCandidate], affordance_points: np.ndarray | None,
                 cfg: RankingConfig | None = None, feasible_fn: FeasibleFn | None = None) -> list[RankedGrasp]:
-    """Rank candidates by Q(g) (descending, stable), keeping only those feasible_fn accepts.
+    """Rank candidates by Q(g) (descending, stable), keeping only those feasible_fn accepts. With
+    ``cfg.affordance_gate`` set, candidates whose contacts lie on A_ver (:func:`on_affordance`) come first.
 
     candidates: G grasps; affordance_points: A_ver (M, 3) in the base frame (None/empty → φ = 0).
     feasible_fn(T_base_grasp (4, 4)) -> bool | ReachResult is called lazily in Q order (at most
@@ -111,7 +124,9 @@ def rank_grasps_with_info(candidates: list[GraspCandidate], affordance_points: n
     pc = np.exp(-dc ** 2 / (2.0 * cfg.sigma_c ** 2))
     pn = np.exp(-dn ** 2 / (2.0 * cfg.sigma_n ** 2))
     Q = grasp_score_Q(s, pc, pn, cfg.lambdas)
-    order = np.argsort(-Q, kind="stable")
+    gated = on_affordance(candidates, A, cfg.affordance_gate)
+    order = np.lexsort((-Q, ~gated))           # on-affordance first (when gated), then Q descending
+    info["n_on_affordance"] = int(gated.sum())
     out: list[RankedGrasp] = []
     for rank, o in enumerate(order):
         if feasible_fn is not None:
@@ -127,7 +142,8 @@ def rank_grasps_with_info(candidates: list[GraspCandidate], affordance_points: n
                 continue
         terms = {"s": float(s[o]), "phi_cen": float(pc[o]), "phi_near": float(pn[o]),
                  "d_cen": float("nan") if empty else float(dc[o]), "d_near": float("nan") if empty else float(dn[o]),
-                 "affordance_empty": empty, "rank_by_Q": rank, "feasibility_checked": feasible_fn is not None}
+                 "affordance_empty": empty, "rank_by_Q": rank, "feasibility_checked": feasible_fn is not None,
+                 "on_affordance": bool(gated[o])}
         out.append(RankedGrasp(candidates[o], float(Q[o]), terms))
         if cfg.top_k is not None and len(out) >= cfg.top_k:
             break

@@ -80,14 +80,16 @@ class GraspGenerator(Protocol):
     ``generate(target_points (N, 3), scene_points (M, 3) | None, rng)`` returns candidates in the
     base frame. ``scene_points`` is everything else observed (other objects, table) and is used
     only for collision checks. ``camera_positions`` (C, 3) and per-point ``view_ids`` (N,) are
-    optional hints (normal orientation, approach preference) a generator may ignore.
+    optional hints (normal orientation, approach preference) a generator may ignore, as are
+    ``frames`` (the depth frames: free-space evidence) and ``focus_points`` (M, 3) (the affordance
+    the grasp will be ranked with: where to put most proposals).
     """
 
     kind: str
 
     def generate(self, target_points: np.ndarray, scene_points: np.ndarray | None,
                  rng: np.random.Generator, *, camera_positions: np.ndarray | None = None,
-                 view_ids: np.ndarray | None = None) -> list[GraspCandidate]:
+                 view_ids: np.ndarray | None = None, frames=None, focus_points=None) -> list[GraspCandidate]:
         ...
 
 
@@ -96,6 +98,13 @@ def _make_antipodal(**cfg: Any) -> GraspGenerator:
     from atap.grasping.config import AntipodalConfig
 
     return AntipodalGraspGenerator(AntipodalConfig.from_dict(cfg))
+
+
+def _make_single_view(**cfg: Any) -> GraspGenerator:
+    from atap.grasping.config import SingleViewConfig
+    from atap.grasping.single_view import SingleViewGraspGenerator
+
+    return SingleViewGraspGenerator(SingleViewConfig.from_dict(cfg))
 
 
 def _make_contact_graspnet(**cfg: Any) -> GraspGenerator:
@@ -107,6 +116,7 @@ def _make_contact_graspnet(**cfg: Any) -> GraspGenerator:
 #: Registered grasp generators by string id; factories import their heavy dependencies lazily
 #: ("contact-graspnet" needs the optional cgn extra: torch, torch_geometric, cgn-pytorch).
 GRASP_GENERATORS: dict[str, Callable[..., GraspGenerator]] = {
+    "single-view": _make_single_view,
     "antipodal": _make_antipodal,
     "contact-graspnet": _make_contact_graspnet,
 }

@@ -6,7 +6,7 @@ from typing import Sequence
 
 import numpy as np
 
-from atap.geometry.camera import project_to_pixels
+from atap.geometry.camera import depth_residual as camera_depth_residual
 from atap.observation import Observation
 from atap.perception.types import Hypothesis
 from atap.planning.config import PlanningInputError
@@ -26,16 +26,7 @@ def depth_residual(points: np.ndarray, frame: Observation) -> np.ndarray:
     not valid (behind the camera, outside the image, or D(u, v) not finite and > 0).
 
     points: (N, 3) base frame. < 0: the camera saw past the point (free space); > 0: occluded."""
-    p = _as_points(points)
-    if len(p) == 0:
-        return np.zeros(0)
-    depth = np.asarray(frame.depth)
-    vu, z, inside = project_to_pixels(p, np.asarray(frame.K, float), np.asarray(frame.T_base_cam, float),
-                                      depth.shape)
-    D = depth[vu[:, 0], vu[:, 1]].astype(float)
-    with np.errstate(invalid="ignore"):
-        valid = inside & np.isfinite(D) & (D > 0)
-    return np.where(valid, z - D, np.nan)
+    return camera_depth_residual(_as_points(points), frame.depth, frame.K, frame.T_base_cam)
 
 
 def depth_consistent(points: np.ndarray, frame: Observation, eps_d: float) -> np.ndarray:

@@ -1,0 +1,386 @@
+"""Single-view grasp proposals: one observed contact region, not two opposite faces (Sec. IV.D slot).
+
+The offline stand-in for AnyGrasp in the spirit of AnyGrasp / GPD / Contact-GraspNet: every grasp is
+anchored at one observed (or imagined) target point, its *seed* p with outward normal n:
+
+1. approach a: the inward normal -n (head-on, from the side the camera saw, so from observed-free
+   space), and tilts of it by ``tilt_deg`` at 4 azimuths; closing axes b ⊥ a at ``n_closing_angles``
+   angles over 180°; the fingertip centre goes ``depths`` past p along a;
+2. cross-section: the target points in the finger slab (|x| ≤ finger_width/2, z within the finger
+   length) are binned along b; the run of occupied bins around p, ended by an empty run of ``gap``,
+   is the part's cross-section [y_lo, y_hi] (a handle's width, a ring's wire). The grasp is centred
+   on it, width = y_hi - y_lo + ``width_margin``; the contacts are the run's extreme points;
+3. collision: finger boxes, palm and the swept approach volume (:mod:`atap.grasping.gripper`) must
+   hold no observed point (target outside the closing region, clutter, occluders) and stay above the
+   table plane;
+4. unknown space: sample points of the finger boxes are *known free* when some depth frame saw past
+   them (z_proj < D − ``free_eps``). The rest is unknown: never assumed free, it lowers the score,
+   and above ``max_unknown`` the grasp is rejected. Without frames everything unobserved is unknown.
+
+Quality s ∈ [0, 1] (the paper's s_AG slot):
+    s = w_k·q_known + w_s·q_sup + w_a·q_head + w_n·q_narrow
+    q_known = share of finger samples seen free; q_sup = min(1, n_closing / support_points_ref);
+    minus ``imagined_contact_penalty`` per contact on an imagined (unobserved) point;
+    q_head = |a · n| (head-on approach); q_narrow = the narrowest section over the closing angles of the
+    grasp's (seed, approach, depth) / its own section (1 across the part, < 1 for oblique cuts).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from atap.errors import ConfigError, PerceptionError
+from atap.geometry.camera import depth_residual
+from atap.geometry.sampling import voxel_downsample
+from atap.grasping.antipodal import _finite_points, _unit, estimate_normals, grasp_frames
+from atap.grasping.config import SingleViewConfig
+from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_min_height
+from atap.grasping.types import GraspCandidate
+
+
+def seen_free(points: np.ndarray, frames: Sequence | None, eps: float) -> np.ndarray:
+    """(N,) bool: some frame (``.depth`` (H, W), ``.K``, ``.T_base_cam``) saw past the point by > eps."""
+    P = np.asarray(points, float).reshape(-1, 3)
+    free = np.zeros(len(P), bool)
+    for f in frames or ():
+        r = depth_residual(P, f.depth, f.K, f.T_base_cam)
+        with np.errstate(invalid="ignore"):
+            free |= r < -eps
+    return free
+
+
+def orientation_set(normals: np.ndarray, tilts_deg: Sequence[float], n_closing: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Approach / closing axes per seed. normals: (S, 3) outward unit normals.
+
+    Returns a (S, O, 3), b (S, O, 3) unit and ⊥, and head (S, O) = |a · n|, O = n_tilt_dirs · n_closing.
+    """
+    n = np.asarray(normals, float)
+    e = np.eye(3)[np.argmin(np.abs(n), axis=1)]
+    t1, _ = _unit(np.cross(n, e))
+    t2 = np.cross(n, t1)
+    dirs = []
+    for tilt in tilts_deg:
+        th = np.deg2rad(float(tilt))
+        phis = [0.0] if th == 0 else [0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi]
+        for ph in phis:
+            dirs.append(-(np.cos(th) * n + np.sin(th) * (np.cos(ph) * t1 + np.sin(ph) * t2)))
+    A = np.stack(dirs, axis=1)                                            # (S, D, 3)
+    e1, _ = _unit(np.cross(A, t1[:, None, :] + 0.37 * t2[:, None, :]))   # any axis ⊥ a
+    e2 = np.cross(A, e1)
+    psi = np.arange(n_closing) * np.pi / n_closing
+    B = np.cos(psi)[None, None, :, None] * e1[:, :, None] + np.sin(psi)[None, None, :, None] * e2[:, :, None]
+    A = np.repeat(A[:, :, None, :], n_closing, axis=2)
+    S = len(n)
+    A, B = A.reshape(S, -1, 3), B.reshape(S, -1, 3)
+    head = np.abs(np.einsum("sok,sk->so", A, n))
+    return A, B, head
+
+
+def cross_section_runs(y: np.ndarray, in_slab: np.ndarray, bin_size: float, gap: float, half_range: float
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Occupied run around y = 0 along the closing axis, per grasp.
+
+    y: (G, M) closing-axis coordinates; in_slab: (G, M) bool. Returns (lo, hi) (G,) run bounds (m) and
+    ok (G,) (bin 0 occupied and the run ends inside ±half_range).
+    """
+    nb = int(np.ceil(half_range / bin_size))
+    idx = np.clip(np.floor(y / bin_size).astype(np.int64) + nb, 0, 2 * nb - 1)
+    G = y.shape[0]
+    occ = np.zeros((G, 2 * nb), bool)
+    gi = np.broadcast_to(np.arange(G)[:, None], y.shape)
+    occ[gi[in_slab], idx[in_slab]] = True
+    occ[:, nb - 1] |= occ[:, nb]                       # the seed sits on the boundary of bins nb-1 / nb
+    occ[:, nb] |= occ[:, nb - 1]
+    g = max(1, int(round(gap / bin_size)))
+    empty = ~occ
+    run = np.ones_like(empty)                           # run[j]: bins j .. j+g-1 all empty (towards +y)
+    for k in range(g):
+        run[:, :2 * nb - k] &= empty[:, k:]
+        if k:
+            run[:, 2 * nb - k:] = False                 # the profile's end never ends a run
+    right = run[:, nb:]
+    has_r = right.any(axis=1)
+    j_r = nb + np.argmax(right, axis=1)                 # first empty bin after the run (+y)
+    runl = np.ones_like(empty)                          # runl[j]: bins j-g+1 .. j all empty (towards -y)
+    for k in range(g):
+        runl[:, k:] &= empty[:, :2 * nb - k]
+        if k:
+            runl[:, :k] = False
+    left = runl[:, :nb][:, ::-1]
+    has_l = left.any(axis=1)
+    j_l = nb - 1 - np.argmax(left, axis=1)              # first empty bin before the run (-y)
+    hi = (j_r - nb) * bin_size
+    lo = (j_l + 1 - nb) * bin_size
+    ok = occ[:, nb] & has_r & has_l
+    return lo, hi, ok
+
+
+def narrowest_share(section: np.ndarray, approach_group: np.ndarray, depth_group: np.ndarray) -> np.ndarray:
+    """(G,) min section of the grasp's (seed, approach, depth) group / its own section, in (0, 1].
+
+    section: (G,) cross-section widths (m); the groups are (G,) ints. 1 for the closing axis across the
+    part's narrowest extent (a handle's width, a ring's wire), lower for oblique cuts along it.
+    """
+    key = approach_group.astype(np.int64) * 1000 + depth_group
+    _, inv = np.unique(key, return_inverse=True)
+    best = np.full(inv.max(initial=-1) + 1, np.inf)
+    np.minimum.at(best, inv, section)
+    return np.clip(best[inv] / np.maximum(section, 1e-9), 0.0, 1.0)
+
+
+class SingleViewGraspGenerator:
+    """Grasps anchored at one observed contact region (see the module docstring). Deterministic given rng."""
+
+    kind = "single-view"
+
+    def __init__(self, config: SingleViewConfig | None = None, hand: PandaHandGeometry = PANDA_HAND) -> None:
+        self.config = config if config is not None else SingleViewConfig()
+        self.hand = hand
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able description (id + config) for results rows."""
+        return {"kind": self.kind, "config": self.config.to_dict()}
+
+    def generate(self, target_points: np.ndarray, scene_points: np.ndarray | None, rng: np.random.Generator, *,
+                 camera_positions: np.ndarray | None = None, view_ids: np.ndarray | None = None,
+                 frames: Sequence | None = None, focus_points: np.ndarray | None = None,
+                 imagined_points: np.ndarray | None = None) -> list[GraspCandidate]:
+        """Grasps (base frame, sorted by s, descending) on the observed target_points (N, 3).
+
+        scene_points (M, 3): other observed points, for collision. frames: depth frames (``.depth``,
+        ``.K``, ``.T_base_cam``) for free-space evidence. focus_points (F, 3): where most seeds go
+        (the affordance the grasp will be ranked with). imagined_points (I, 3): the completed shape's
+        surface where no view saw it; it bounds cross-sections and blocks fingers like observed
+        target points, is never a seed, and each contact on it costs ``imagined_contact_penalty``.
+        Raises PerceptionError when fewer than ``min_target_points`` finite target points are given.
+        """
+        return self.generate_with_info(target_points, scene_points, rng, camera_positions=camera_positions,
+                                       view_ids=view_ids, frames=frames, focus_points=focus_points,
+                                       imagined_points=imagined_points)[0]
+
+    def _seeds(self, P: np.ndarray, valid: np.ndarray, focus: np.ndarray | None, rng: np.random.Generator
+               ) -> np.ndarray:
+        cfg = self.config
+        n = min(cfg.n_seeds, len(valid))
+        if focus is None or len(focus) == 0 or cfg.focus_fraction == 0:
+            return np.sort(rng.choice(valid, size=n, replace=False))
+        from scipy.spatial import cKDTree
+
+        near = valid[cKDTree(focus).query(P[valid], distance_upper_bound=cfg.focus_radius)[0] <= cfg.focus_radius]
+        k = min(len(near), int(round(cfg.focus_fraction * n)))
+        chosen = rng.choice(near, size=k, replace=False) if k else near[:0]
+        rest = np.setdiff1d(valid, chosen)
+        extra = rng.choice(rest, size=min(n - k, len(rest)), replace=False) if n > k else rest[:0]
+        return np.sort(np.concatenate([chosen, extra]))
+
+    def generate_with_info(self, target_points, scene_points, rng, *, camera_positions=None, view_ids=None,
+                           frames=None, focus_points=None, imagined_points=None
+                           ) -> tuple[list[GraspCandidate], dict[str, Any]]:
+        """Like :meth:`generate`, plus per-stage counts, timings and, when empty, ``reason``."""
+        cfg, hand = self.config, self.hand
+        t0 = time.perf_counter()
+        if not isinstance(rng, np.random.Generator):
+            raise ConfigError("rng must be a numpy.random.Generator (e.g. np.random.default_rng(seed))")
+        P = _finite_points(target_points, "target_points")
+        keep = np.all(np.isfinite(P), axis=1)
+        cams = None if camera_positions is None else _finite_points(camera_positions, "camera_positions")
+        vids = None if view_ids is None else np.asarray(view_ids).reshape(-1)
+        if vids is not None and (cams is None or len(vids) != len(P)):
+            raise ConfigError("view_ids must be (N,) ints matching target_points, given with camera_positions")
+        P = P[keep]
+        vids = None if vids is None else vids[keep]
+        if len(P) < cfg.min_target_points:
+            raise PerceptionError(f"single-view grasping needs >= {cfg.min_target_points} finite target points, "
+                                  f"got {len(P)}; observe the target from more views")
+        if cfg.voxel_size > 0:
+            P, *rest = voxel_downsample(P, cfg.voxel_size, *(() if vids is None else (vids,)))
+            vids = rest[0] if rest else None
+        info: dict[str, Any] = {"generator": self.kind, "n_target_points": int(len(P))}
+        n_obs = len(P)
+        if imagined_points is not None and len(imagined_points):
+            Ig = _finite_points(imagined_points, "imagined_points")
+            Ig = Ig[np.all(np.isfinite(Ig), axis=1)]
+            if cfg.voxel_size > 0 and len(Ig):
+                (Ig,) = voxel_downsample(Ig, cfg.voxel_size)
+            P = np.concatenate([P, Ig])
+            if vids is not None:
+                vids = np.concatenate([vids, np.argmin(np.linalg.norm(Ig[:, None] - cams[None], axis=2), axis=1)])
+        info["n_imagined_points"] = int(len(P) - n_obs)
+        normals = estimate_normals(P, cfg.normal_radius, 30, cams, vids)
+        valid = np.flatnonzero(np.linalg.norm(normals[:n_obs], axis=1) > 0.5)
+        focus = None if focus_points is None else np.asarray(focus_points, float).reshape(-1, 3)
+        seeds = self._seeds(P, valid, focus, rng)
+        info["n_seeds"] = int(len(seeds))
+        A, B, head = orientation_set(normals[seeds], cfg.tilt_deg, cfg.n_closing_angles)
+        O, D = A.shape[1], len(cfg.depths)
+        # candidate g = (seed s, orientation o, depth d), flattened
+        a = np.repeat(A.reshape(-1, 3), D, axis=0)
+        b = np.repeat(B.reshape(-1, 3), D, axis=0)
+        hd = np.repeat(head.reshape(-1), D)
+        seed_of = np.repeat(seeds, O * D)
+        depth = np.tile(np.asarray(cfg.depths, float), len(seeds) * O)
+        origin0 = P[seed_of] + depth[:, None] * a
+        info["n_tested"] = int(len(a))
+        # table pre-test with the narrowest opening (the lowest hand corner only drops as it widens)
+        w_min = cfg.min_section + cfg.width_margin
+        up = hand_min_height(grasp_frames(origin0, b, a), np.full(len(a), w_min), hand,
+                             cfg.approach_clearance) >= cfg.table_height + cfg.table_margin
+        info["n_table_pre_rejected"] = int((~up).sum())
+        a, b, hd, seed_of, origin0 = a[up], b[up], hd[up], seed_of[up], origin0[up]
+        cand = np.flatnonzero(up)
+
+        S = np.zeros((0, 3)) if scene_points is None else _finite_points(scene_points, "scene_points")
+        S = S[np.all(np.isfinite(S), axis=1)]
+        lo_b, hi_b = P.min(0) - cfg.scene_crop_radius, P.max(0) + cfg.scene_crop_radius
+        S = S[np.all((S >= lo_b) & (S <= hi_b), axis=1) & (S[:, 2] >= cfg.table_height + cfg.table_point_tolerance)]
+        if cfg.collision_voxel_size > 0 and len(S):
+            (S,) = voxel_downsample(S, cfg.collision_voxel_size)
+        C = np.concatenate([P, S]).astype(np.float32)
+        info["n_collision_points"] = int(len(C))
+        nt = len(P)
+        t1 = time.perf_counter()
+        out = self._evaluate(C, nt, origin0, a, b, hd, seed_of, frames, info, D, n_obs, cand)
+        info["t_evaluate_s"] = time.perf_counter() - t1
+        if out is None:
+            info["t_total_s"] = time.perf_counter() - t0
+            return [], info
+        T, width, s, terms, contacts, g_seed = out
+        order = np.lexsort((-s, g_seed))                # per seed, best first
+        keep_idx, count = [], {}
+        for o in order:
+            c = count.get(int(g_seed[o]), 0)
+            if c < cfg.max_per_seed:
+                keep_idx.append(o)
+                count[int(g_seed[o])] = c + 1
+        keep_idx = np.array(keep_idx, dtype=int)
+        keep_idx = keep_idx[np.argsort(-s[keep_idx], kind="stable")]
+        grasps = [GraspCandidate(T_base_grasp=T[o], width=float(width[o]), quality=float(np.clip(s[o], 0, 1)),
+                                 contacts=contacts[o],
+                                 info={"generator": self.kind, **{k: float(v[o]) for k, v in terms.items()}})
+                  for o in keep_idx]
+        info["n_grasps"] = len(grasps)
+        info["t_total_s"] = time.perf_counter() - t0
+        return grasps, info
+
+    def _evaluate(self, C, nt, origin0, a, b, head, seed_of, frames, info, n_depths, n_obs, cand):
+        """Cross-section, collision, table and free-space tests for all candidates; None when none survives."""
+        cfg, hand = self.config, self.hand
+        G, M = len(a), len(C)
+        fw, L, tip, th = hand.finger_width / 2, hand.finger_length, hand.tip_extension, hand.finger_thickness
+        pad = cfg.collision_padding
+        half = cfg.max_opening / 2 + cfg.bin_size
+        R = np.stack([np.cross(b, a), b, a], axis=2).astype(np.float32)            # (G, 3, 3): columns x, y, z
+        o_loc = np.einsum("gk,gkj->gj", origin0.astype(np.float32), R)              # origin in grasp axes
+        res = {k: [] for k in ("g", "shift", "w", "nsup", "c1", "c2", "imag")}
+        stats = dict(no_section=0, too_wide=0, collision=0)
+        Pt = C[:nt]
+        # stage 1, target points only: the cross-section (batched GEMM for grasp-frame coordinates)
+        sec_ok, sec_lo, sec_hi = np.zeros(G, bool), np.zeros(G), np.zeros(G)
+        step = max(1, cfg.chunk_elements // max(nt, 1))
+        for s0 in range(0, G, step):
+            g = np.arange(s0, min(G, s0 + step))
+            loc = np.matmul(Pt[None], R[g]) - o_loc[g, None, :]                    # (g, nt, 3)
+            x, y, z = loc[..., 0], loc[..., 1], loc[..., 2]
+            slab = (np.abs(x) <= fw) & (z >= -L) & (z <= tip)
+            lo, hi, ok = cross_section_runs(y, slab, cfg.bin_size, cfg.gap, half)
+            sec = hi - lo
+            stats["no_section"] += int((~ok).sum())
+            wide = ok & (sec + cfg.width_margin > cfg.max_opening)
+            stats["too_wide"] += int(wide.sum())
+            sec_ok[g], sec_lo[g], sec_hi[g] = ok & ~wide & (sec >= cfg.min_section), lo, hi
+        # stage 2, survivors against every collision point: fingers, palm and approach sweep
+        live = np.flatnonzero(sec_ok)
+        if len(live):       # per seed, the most promising cuts only (head-on, across the part) go on
+            pre = head[live] + narrowest_share(sec_hi[live] - sec_lo[live], cand[live] // (cfg.n_closing_angles * n_depths),
+                                               cand[live] % n_depths)
+            order = np.lexsort((-pre, seed_of[live]))
+            srt = seed_of[live][order]
+            rank = np.arange(len(order)) - np.searchsorted(srt, srt, side="left")
+            live = np.sort(live[order[rank < cfg.collision_checks_per_seed]])
+        step = max(1, cfg.chunk_elements // max(M, 1))
+        for s0 in range(0, len(live), step):
+            g = live[s0:s0 + step]
+            loc = np.matmul(C[None], R[g]) - o_loc[g, None, :]                     # (g, M, 3)
+            x, y, z = loc[..., 0], loc[..., 1], loc[..., 2]
+            lo, hi = sec_lo[g], sec_hi[g]
+            yc = 0.5 * (lo + hi)
+            w = hi - lo + cfg.width_margin
+            ay = np.abs(y - yc[:, None])
+            hw = (w / 2)[:, None]
+            ax = np.abs(x)
+            finger = ((ax <= fw + pad) & (z >= -L - pad) & (z <= tip + pad) & (ay >= hw - pad) & (ay <= hw + th + pad))
+            palm = ((ax <= hand.palm_extent[0] / 2 + pad) & (ay <= hand.palm_extent[1] / 2 + pad)
+                    & (z <= -L + pad) & (z >= -L - hand.palm_extent[2] - cfg.approach_clearance - pad))
+            ok = ~(finger | palm).any(axis=1)
+            stats["collision"] += int((~ok).sum())
+            inrun = ((ax <= fw) & (z >= -L) & (z <= tip) & (y >= lo[:, None] - 1e-6) & (y <= hi[:, None] + 1e-6))
+            inrun[:, nt:] = False
+            nsup = inrun.sum(axis=1)
+            yl = np.where(inrun, y, np.inf).argmin(axis=1)
+            yh = np.where(inrun, y, -np.inf).argmax(axis=1)
+            sel = np.flatnonzero(ok)
+            res["g"].append(g[sel]); res["shift"].append(yc[sel]); res["w"].append(w[sel])
+            res["nsup"].append(nsup[sel]); res["c1"].append(C[yl[sel]]); res["c2"].append(C[yh[sel]])
+            res["imag"].append((yl[sel] >= n_obs).astype(int) + (yh[sel] >= n_obs))
+        info.update({f"n_{k}_rejected": v for k, v in stats.items()})
+        gsel = np.concatenate(res["g"]) if res["g"] else np.zeros(0, int)
+        if len(gsel) == 0:
+            info["reason"] = ("no seed has a cross-section the hand can close on without touching observed points "
+                              "(part too wide, or clutter around it)")
+            return None
+        shift = np.concatenate(res["shift"]); width = np.concatenate(res["w"])
+        nsup = np.concatenate(res["nsup"])
+        imag = np.concatenate(res["imag"])
+        contacts = np.stack([np.concatenate(res["c1"]), np.concatenate(res["c2"])], axis=1).astype(float)
+        ga, gb = a[gsel], b[gsel]
+        origin = origin0[gsel] + shift[:, None] * gb
+        T = grasp_frames(origin, gb, ga)
+        above = hand_min_height(T, width, hand, cfg.approach_clearance) >= cfg.table_height + cfg.table_margin
+        info["n_table_rejected"] = int((~above).sum())
+        T, width, nsup, contacts, gsel, imag = (T[above], width[above], nsup[above], contacts[above], gsel[above],
+                                                imag[above])
+        if len(gsel) == 0:
+            info["reason"] = "every collision-free grasp puts the hand below the table plane"
+            return None
+        known = self._known_free(T, width, frames)
+        info["n_unknown_rejected"] = int((1 - known > cfg.max_unknown).sum())
+        keep = 1 - known <= cfg.max_unknown
+        T, width, nsup, contacts, gsel, known, imag = (T[keep], width[keep], nsup[keep], contacts[keep], gsel[keep],
+                                                       known[keep], imag[keep])
+        if len(gsel) == 0:
+            info["reason"] = ("every collision-free grasp puts its fingers into unobserved space "
+                              f"(> {cfg.max_unknown:.0%} unknown); observe the part's sides")
+            return None
+        wk, ws, wa, wn = cfg.quality_weights
+        q_sup = np.minimum(1.0, nsup / cfg.support_points_ref)
+        q_head = head[gsel]
+        q_narrow = narrowest_share(width - cfg.width_margin, cand[gsel] // (cfg.n_closing_angles * n_depths),
+                                   cand[gsel] % n_depths)
+        s = wk * known + ws * q_sup + wa * q_head + wn * q_narrow - cfg.imagined_contact_penalty * imag
+        terms = {"q_known": known, "q_support": q_sup, "q_head": q_head, "q_narrow": q_narrow,
+                 "n_support": nsup.astype(float), "imagined_contacts": imag.astype(float)}
+        return T, width, s, terms, contacts, seed_of[gsel]
+
+    def _known_free(self, T: np.ndarray, width: np.ndarray, frames) -> np.ndarray:
+        """(G,) share of finger-box sample points (both fingers, 2 × 2 × 5 each) seen free in some frame."""
+        hand = self.hand
+        if not frames:
+            return np.zeros(len(T))
+        fx = np.array([-0.5, 0.5]) * hand.finger_width * 0.8
+        fy = np.array([0.25, 0.75]) * hand.finger_thickness
+        fz = np.linspace(-hand.finger_length * 0.9, hand.tip_extension * 0.5, 5)
+        gx, gy, gz = np.meshgrid(fx, fy, fz, indexing="ij")
+        base = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)            # (20, 3), y offset past the pad
+        samples = []
+        for side in (-1.0, 1.0):
+            loc = np.broadcast_to(base, (len(T),) + base.shape).copy()
+            loc[..., 1] = side * (width[:, None] / 2 + loc[..., 1])
+            samples.append(loc)
+        loc = np.concatenate(samples, axis=1)                                     # (G, 40, 3)
+        world = np.einsum("gij,gnj->gni", T[:, :3, :3], loc) + T[:, None, :3, 3]
+        free = seen_free(world.reshape(-1, 3), frames, self.config.free_eps).reshape(len(T), -1)
+        return free.mean(axis=1)
