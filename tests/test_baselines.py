@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from atap.episode.config import ATAPConfig
+from atap.errors import ConfigError
 from atap.episode.decisions import GraspDecision, NextView
 from atap.episode.methods import METHODS, build_method, describe_method, effective_config
 from atap.episode.oracle import gt_visible_from
@@ -105,6 +106,12 @@ def test_registry_has_every_method_documented():
     assert describe_method("recon-nbv", tuned)["params"] == {"recon": tuned.recon.to_dict()}
     assert describe_method("oracle-nbv")["oracle"] and not describe_method("atap")["oracle"]
     assert describe_method("fixed-view")["config_hash"] != describe_method("atap")["config_hash"]
+    assert effective_config("atap-observed-grasp", cfg).grasp_completion_radius == 0
+    assert cfg.grasp_completion_radius > 0 and cfg.grasp_generator == "single-view"
+    assert describe_method("atap-observed-grasp")["config_hash"] != describe_method("atap")["config_hash"]
+    assert describe_method("gt-grasp")["oracle"]
+    with pytest.raises(ConfigError, match="gt-grasp runs no session"):
+        METHODS["gt-grasp"](cfg, None, None, None)
 
 
 # ---------------------------------------------------------------------------------------------- recon-nbv

@@ -47,6 +47,31 @@ def test_Q_hand_computed():
     assert [r.candidate.center[0] for r in ranked] == [0.04, 0.1]
 
 
+def _with_contacts(center, s: float, half: float = 0.005) -> GraspCandidate:
+    T = np.eye(4)
+    T[:3, 3] = center
+    c = np.array([center, center]) + np.array([[0, -half, 0], [0, half, 0]])
+    return GraspCandidate(T_base_grasp=T, width=0.03, quality=s, contacts=c)
+
+
+def test_affordance_gate_ranks_contacts_on_A_ver_first():
+    A = np.stack([np.array([0.0, y, 0.0]) for y in np.linspace(-0.02, 0.02, 21)])   # a 4 cm handle along y
+    body = _with_contacts((0.018, 0.0, 0.0), 1.0)         # stable body grasp 1.8 cm off the handle
+    handle = _with_contacts((0.0, 0.0, 0.0), 0.2)          # weak grasp with both contacts on the handle
+    q_body, q_handle = [float(grasp_score_Q(c.quality, phi_cen(c.center[None], A), phi_near(c.center[None], A))[0])
+                        for c in (body, handle)]
+    assert q_body > q_handle                                # the paper's soft Q(g) prefers the body grasp
+    gated = rank_grasps([body, handle], A)
+    assert gated[0].candidate is handle and gated[0].terms["on_affordance"]
+    assert not gated[1].terms["on_affordance"]
+    plain = rank_grasps([body, handle], A, RankingConfig(affordance_gate=None))
+    assert plain[0].candidate is body                      # paper-exact order one setting away
+    no_aff = rank_grasps([body, handle], np.zeros((0, 3)))
+    assert no_aff[0].candidate is body and not no_aff[0].terms["on_affordance"]
+    with pytest.raises(ConfigError, match="affordance_gate"):
+        RankingConfig(affordance_gate=-0.01)
+
+
 def test_empty_affordance_terms_are_zero_and_reported():
     cands = [_cand((0, 0, 0), 0.5), _cand((1, 0, 0), 0.9), _cand((2, 0, 0), 0.7)]
     for A in (None, np.zeros((0, 3))):

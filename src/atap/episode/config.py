@@ -66,6 +66,11 @@ class ATAPConfig:
     grasp_completion_gap: float = 0.008
     """Completion points closer than this (m) to an observed target point are dropped, so the
     completion only fills surfaces the views missed (no doubled, misregistered sheets)."""
+    feasibility: str = "perceived"
+    """Robot model of the benchmark's non-oracle methods: "perceived" (Panda IK from the URDF plus hand /
+    approach-sweep collisions with the observed points and occluder boxes:
+    ``atap.episode.robots.PerceivedSceneChecker``) or "gt" (the simulator's true bodies; what the
+    oracle bounds use)."""
     scene_crop: float = 0.35
     """Scene points farther than this (m) from the target centroid are ignored for grasp collisions."""
     seed: int = 0
@@ -76,6 +81,8 @@ class ATAPConfig:
                  "recon": ReconConfig, "grounding": GroundingConfig, "oracle": OracleConfig}
 
     def __post_init__(self) -> None:
+        if self.feasibility not in ("perceived", "gt"):
+            raise ConfigError(f"ATAPConfig.feasibility={self.feasibility!r}: choose 'perceived' or 'gt'")
         for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):

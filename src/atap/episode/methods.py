@@ -173,9 +173,27 @@ def describe_method(method: str, config: ATAPConfig | None = None) -> dict:
 
 
 def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
-    """The ATAP factory of ``method`` for a simulated world (robot = the sim Panda)."""
+    """The ATAP factory of ``method`` for a simulated world. Robot model: the perceived-scene checker
+    for non-oracle methods when ``config.feasibility == "perceived"`` (default), else the sim Panda
+    with its true bodies (always for the oracle bounds)."""
     from atap.episode.sim_episode import SimRobot
 
     _check(method)
-    exclude = (scene.target_id,) if scene is not None else ()
-    return METHODS[method](config, SimRobot(world, grasp_exclude=exclude), world, scene)
+    if config.feasibility == "perceived" and method not in ORACLE_METHODS:
+        robot = perceived_checker()
+    else:
+        robot = SimRobot(world, grasp_exclude=(scene.target_id,) if scene is not None else ())
+    return METHODS[method](config, robot, world, scene)
+
+
+_KINEMATIC = None
+
+
+def perceived_checker():
+    """A PerceivedSceneChecker on this process's object-free Panda world (built once per process)."""
+    global _KINEMATIC
+    from atap.episode.robots import PandaKinematicChecker, PerceivedSceneChecker
+
+    if _KINEMATIC is None:
+        _KINEMATIC = PandaKinematicChecker()
+    return PerceivedSceneChecker(_KINEMATIC)

@@ -23,6 +23,11 @@ class PandaKinematicChecker:
         self._world.move_to_initial_view()
         self._robot = SimRobot(self._world)
 
+    @property
+    def T_hand_cam(self) -> np.ndarray:
+        """(4, 4) the wrist camera's pose in the panda_hand frame."""
+        return self._world.T_hand_cam
+
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
         return self._robot.check_camera_pose(T_base_cam)
 
@@ -31,3 +36,70 @@ class PandaKinematicChecker:
 
     def close(self) -> None:
         self._world.close()
+
+
+class PerceivedSceneChecker:
+    """Reachability from the robot model and the *perceived* scene only, as a real robot stack has it.
+
+    Kinematics: the Panda URDF in an object-free PyBullet world (:class:`PandaKinematicChecker`: IK,
+    pose accuracy, joint limits, self and table collisions, and for grasps the pre-grasp, approach and
+    lift paths). Collisions: the hand boxes (:mod:`atap.grasping.gripper`, fingers opened to
+    width + ``open_margin`` as the sim Panda check does, plus the ``approach_clearance`` sweep behind
+    the palm) against the observed points the session hands over with :meth:`update_scene`. The
+    occluder boxes B_t are not used as occupied space: they are coarse hulls (a cake stand's box
+    holds the mug under its plate).
+    Target points between the fingers are expected; anything else in the hand is a collision. Nothing
+    unobserved is known here, so physics still judges the executed grasp.
+    """
+
+    name = "perceived-scene"
+
+    def __init__(self, kinematic: PandaKinematicChecker | None = None, padding: float = 0.002,
+                 approach_clearance: float = 0.05, open_margin: float = 0.01):
+        self.kinematic = kinematic if kinematic is not None else PandaKinematicChecker()
+        self.padding, self.approach_clearance, self.open_margin = padding, approach_clearance, open_margin
+        self._obstacles = np.zeros((0, 3))
+        self._target = np.zeros((0, 3))
+
+    def update_scene(self, target_points: np.ndarray, scene_points: np.ndarray, boxes=()) -> None:
+        """Set the perceived scene: target points (N, 3) and other observed points (M, 3) (table points
+        below 5 mm are dropped: the kinematic world has the table). boxes (B_t) are accepted, not used."""
+        S = np.asarray(scene_points, float).reshape(-1, 3)
+        self._obstacles = S[S[:, 2] > 0.005]
+        self._target = np.asarray(target_points, float).reshape(-1, 3)
+
+    def _hand_hits(self, T_base_grasp: np.ndarray, width: float, approach_clearance: float) -> bool:
+        from atap.grasping.gripper import points_in_gripper
+        from atap.robot import PANDA_MAX_OPENING
+
+        opening = min(width + self.open_margin, PANDA_MAX_OPENING)
+        hit = False
+        if len(self._obstacles):
+            m = points_in_gripper(self._obstacles, T_base_grasp, opening, padding=self.padding,
+                                  approach_clearance=approach_clearance)
+            hit = bool(m["collision"].any() or m["closing"].any())
+        if not hit and len(self._target):
+            m = points_in_gripper(self._target, T_base_grasp, opening, padding=self.padding,
+                                  approach_clearance=approach_clearance)
+            hit = bool(m["collision"].any())
+        return hit
+
+    def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
+        res = self.kinematic.check_camera_pose(T_base_cam)
+        if not res.ok:
+            return res
+        from atap.geometry.transforms import invert
+        from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
+
+        T_hand = T_base_cam @ invert(self.kinematic.T_hand_cam)
+        if self._hand_hits(T_hand @ T_HAND_GRASP, PANDA_MAX_OPENING, 0.0):
+            return ReachResult(False, "collision", res.pos_err, res.ang_err)
+        return res
+
+    def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
+        if self._hand_hits(T_base_grasp, width, self.approach_clearance):
+            return ReachResult(False, "collision")
+        return self.kinematic.check_grasp_pose(T_base_grasp, width)
+
+    def close(self) -> None:
+        self.kinematic.close()

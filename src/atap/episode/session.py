@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -39,6 +39,13 @@ class GraspChecker(Protocol):
     """Robot-side check of a grasp: IK of the hand at the grasp and its pre-grasp, collisions."""
 
     def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult: ...
+
+
+@runtime_checkable
+class PerceivedScene(Protocol):
+    """A checker whose collision model is the perceived scene; the session updates it every step."""
+
+    def update_scene(self, target_points: np.ndarray, scene_points: np.ndarray, boxes) -> None: ...
 
 
 class AnyPose:
@@ -140,6 +147,8 @@ class Session:
             notes.append(f"perception update failed on frame {len(self.frames) - 1} ({type(e).__name__}: {e}); "
                          "kept the previous state")
         state = self.state
+        if isinstance(self.robot, PerceivedScene):        # feasibility from perception: hand it the scene
+            self.robot.update_scene(state.points, self.scene_points(), state.boxes)
         notes.extend(getattr(state, "notes", []) or [])
         timings = {"perception_update": time.perf_counter() - t0, **dict(state.timings)}
         # Hook for baseline policies that need the perception state (target cloud for recon-nbv's box,

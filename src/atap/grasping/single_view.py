@@ -260,7 +260,8 @@ class SingleViewGraspGenerator:
         keep_idx = keep_idx[np.argsort(-s[keep_idx], kind="stable")]
         grasps = [GraspCandidate(T_base_grasp=T[o], width=float(width[o]), quality=float(np.clip(s[o], 0, 1)),
                                  contacts=contacts[o],
-                                 info={"generator": self.kind, **{k: float(v[o]) for k, v in terms.items()}})
+                                 info={"generator": self.kind, **{k: float(v[o]) for k, v in terms.items()},
+                                       "seed": [round(float(c), 5) for c in P[g_seed[o]]]})
                   for o in keep_idx]
         info["n_grasps"] = len(grasps)
         info["t_total_s"] = time.perf_counter() - t0

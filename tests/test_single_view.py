@@ -1,0 +1,132 @@
+"""Single-view grasp proposals (atap.grasping.single_view) on synthetic one-sided views of thin parts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import cKDTree
+
+from synthetic import get_mug, orbit_pose, render, top_view_pose
+from atap.errors import ConfigError, PerceptionError
+from atap.geometry.camera import backproject
+from atap.geometry.transforms import apply
+from atap.grasping.config import SingleViewConfig
+from atap.grasping.ranking import rank_grasps
+from atap.grasping.single_view import SingleViewGraspGenerator, cross_section_runs, narrowest_share
+
+
+def _view(mesh: trimesh.Trimesh, T_base_cam: np.ndarray):
+    fr = render((np.asarray(mesh.vertices), np.asarray(mesh.faces)), T_base_cam)
+    obs = fr.obs
+    p = apply(obs.T_base_cam, backproject(obs.depth, obs.K, fr.target)[0])
+    s = apply(obs.T_base_cam, backproject(obs.depth, obs.K, ~fr.target)[0])
+    return obs, p, s
+
+
+def _generate(mesh, T_base_cam, focus=None, frames=True, **cfg):
+    obs, p, s = _view(mesh, T_base_cam)
+    gen = SingleViewGraspGenerator(SingleViewConfig(**cfg))
+    return gen.generate_with_info(p, s, np.random.default_rng(0), camera_positions=T_base_cam[None, :3, 3],
+                                  view_ids=np.zeros(len(p), int), frames=[obs] if frames else None,
+                                  focus_points=focus)
+
+
+def _check_best(grasps, mesh, max_width):
+    assert grasps, "no grasp proposed"
+    best = grasps[0]
+    d = np.abs(trimesh.proximity.signed_distance(mesh, best.contacts))
+    assert np.all(d <= 0.003), f"contacts {d} m off the true surface"
+    assert best.width <= max_width, f"width {best.width:.3f} m: not across the part"
+    return best
+
+
+def test_box_handle_15mm_seen_from_one_side():
+    box = trimesh.creation.box([0.10, 0.015, 0.015])
+    box.apply_translation([0.45, 0.0, 0.0075])
+    grasps, info = _generate(box, orbit_pose(np.array([0.45, 0.0, 0.0]), 0.3, np.deg2rad(50), 0.4))
+    best = _check_best(grasps, box, max_width=0.015 + 0.012 + 0.006)
+    assert abs(best.closing_axis[1]) > 0.9, "closing axis should run across the 15 mm handle (y)"
+
+
+def test_ring_wire_6mm_radial_grasp():
+    ring = trimesh.creation.annulus(r_min=0.018, r_max=0.024, height=0.007)   # 6 mm wire, scissors-size hole
+    ring.apply_translation([0.45, 0.0, 0.0035])
+    grasps, _ = _generate(ring, top_view_pose(eye=np.array([0.45, 0.0, 0.30])))
+    assert grasps
+    top = [g for g in grasps if g.quality >= grasps[0].quality - 0.05]
+
+    def radial(g):
+        r = g.center[:2] - np.array([0.45, 0.0])
+        return abs(float(g.closing_axis[:2] @ (r / np.linalg.norm(r)))) > 0.85
+
+    wire = [g for g in top if g.width <= 0.006 + 0.012 + 0.004 and radial(g)]
+    assert wire, "no top-scored radial grasp across the 6 mm wire (one finger in the loop)"
+    d = np.abs(trimesh.proximity.signed_distance(ring, wire[0].contacts))
+    assert np.all(d <= 0.003), f"contacts {d} m off the true surface"
+
+
+def test_mug_handle_from_the_handle_side():
+    rng = np.random.default_rng(3)
+    V, F, aff, params = get_mug(rng)
+    mug = trimesh.Trimesh(V + np.array([0.45, 0.0, 0.0]), F, process=False)
+    aff = aff + np.array([0.45, 0.0, 0.0])
+    center = np.array([0.45, 0.0, params["height"] / 2])
+    cam = orbit_pose(center, 0.5, np.deg2rad(30), 0.35)                       # handle at +x, seen from one side
+    grasps, _ = _generate(mug, cam, focus=aff)
+    on = [g for g in rank_grasps(grasps, aff) if g.terms["on_affordance"]]
+    assert on, "no grasp with both contacts on the handle"
+    g = on[0].candidate
+    d = np.abs(trimesh.proximity.signed_distance(mug, g.contacts))
+    assert np.all(d <= 0.003)
+    assert np.all(cKDTree(aff).query(g.contacts)[0] <= 0.01)
+    assert g.width <= 0.045
+
+
+def test_unknown_space_is_never_assumed_free():
+    box = trimesh.creation.box([0.10, 0.015, 0.015])
+    box.apply_translation([0.45, 0.0, 0.0075])
+    cam = orbit_pose(np.array([0.45, 0.0, 0.0]), 0.3, np.deg2rad(50), 0.4)
+    with_frames, _ = _generate(box, cam)
+    assert with_frames and with_frames[0].info["q_known"] > 0.9
+    without, info = _generate(box, cam, frames=False)          # no depth evidence: every finger sample unknown
+    assert without == [] and info["n_unknown_rejected"] > 0 and "unobserved" in info["reason"]
+
+
+def test_imagined_points_are_not_seeds_and_cost_score():
+    box = trimesh.creation.box([0.10, 0.015, 0.015])
+    box.apply_translation([0.45, 0.0, 0.0075])
+    cam = orbit_pose(np.array([0.45, 0.0, 0.0]), 0.3, np.deg2rad(50), 0.4)
+    obs, p, s = _view(box, cam)
+    hidden = trimesh.sample.sample_surface(box, 3000, seed=0)[0]
+    hidden = hidden[cKDTree(p).query(hidden)[0] > 0.004]
+    gen = SingleViewGraspGenerator()
+    kw = dict(camera_positions=cam[None, :3, 3], view_ids=np.zeros(len(p), int), frames=[obs])
+    g_obs = gen.generate(p, s, np.random.default_rng(0), **kw)
+    g_img, info = gen.generate_with_info(p, s, np.random.default_rng(0), imagined_points=hidden, **kw)
+    assert info["n_imagined_points"] > 0 and g_img
+    obs_tree = cKDTree(p)
+    assert all(obs_tree.query(g.info["seed"])[0] <= 1e-4 for g in g_img)      # anchored at an observed point
+    pen = [g for g in g_img if g.info["imagined_contacts"] > 0]
+    assert all(g.quality <= 1.0 - SingleViewConfig().imagined_contact_penalty + 1e-9 for g in pen)
+    assert len(g_obs) > 0
+
+
+def test_cross_section_runs_and_narrowest_share():
+    y = np.array([[-0.004, -0.002, 0.0, 0.002, 0.004, 0.02, 0.022]])
+    lo, hi, ok = cross_section_runs(y, np.ones_like(y, bool), 0.002, 0.006, 0.05)
+    assert ok[0] and lo[0] == pytest.approx(-0.004) and hi[0] == pytest.approx(0.006)
+    lo, hi, ok = cross_section_runs(np.array([[0.01, 0.02]]), np.ones((1, 2), bool), 0.002, 0.006, 0.05)
+    assert not ok[0]                                               # the seed's own bin is empty
+    q = narrowest_share(np.array([0.01, 0.02, 0.03]), np.array([0, 0, 1]), np.array([0, 0, 0]))
+    assert q.tolist() == [1.0, 0.5, 1.0]
+
+
+def test_too_few_points_and_bad_config():
+    gen = SingleViewGraspGenerator()
+    with pytest.raises(PerceptionError, match="single-view grasping needs"):
+        gen.generate(np.zeros((5, 3)), None, np.random.default_rng(0))
+    with pytest.raises(ConfigError, match="quality_weights"):
+        SingleViewConfig(quality_weights=(1.0, 1.0, 0.0, 0.0))
+    with pytest.raises(ConfigError, match="tilt_deg"):
+        SingleViewConfig(tilt_deg=(95.0,))
