@@ -1,7 +1,7 @@
-"""Benchmark: ATAP with the antipodal sampler vs Contact-GraspNet (cgn-pytorch) on the same scenes.
+"""Benchmark: ATAP with each grasp generator (single-view, antipodal, Contact-GraspNet) on the same scenes.
 
 Run: .venv/bin/python benchmarks/bench_cgn_vs_antipodal.py [--tasks mug-pour knife-cut scissors-cut]
-         [--seeds 0-4] [--generators antipodal contact-graspnet] [--json out/bench_cgn.json]
+         [--seeds 0-4] [--generators single-view antipodal contact-graspnet] [--json out/bench_cgn.json]
 
 Per (task, seed) the scene is sampled once per generator (atap.sim.scenes.sample_scene, same seed
 = same scene) and one ``atap`` episode is run (atap.episode.sim_episode.run_episode) with
@@ -24,32 +24,7 @@ from pathlib import Path
 
 from atap.episode.config import ATAPConfig
 from atap.episode.sim_episode import run_episode
-from atap.grasping.config import AntipodalConfig
 from atap.sim.scenes import sample_scene
-
-_ANTIPODAL_FIELDS = set(AntipodalConfig().to_dict())
-
-
-def _ensure_generator_options() -> str:
-    """Until Session passes generator-specific options, it calls
-    ``make_grasp_generator(config.grasp_generator, **config.antipodal.to_dict())`` for every id;
-    the contact-graspnet factory rejects antipodal fields. Drop them for that id only (a no-op once
-    Session is changed). Returns a note for the header."""
-    import atap.episode.session as session_mod
-    from atap.grasping import types
-
-    original = types.make_grasp_generator
-
-    def make(kind, **cfg):
-        if kind != "antipodal" and set(cfg) <= _ANTIPODAL_FIELDS:
-            cfg = {}
-        return original(kind, **cfg)
-
-    if getattr(session_mod, "make_grasp_generator", None) is original:
-        session_mod.make_grasp_generator = make
-        return "session shim: antipodal options dropped for non-antipodal generators"
-    return "no session shim"
-
 
 def _seeds(text: str) -> list[int]:
     out: list[int] = []
@@ -68,18 +43,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", nargs="+", default=["mug-pour", "knife-cut", "scissors-cut"])
     ap.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 1,3,5")
-    ap.add_argument("--generators", nargs="+", default=["antipodal", "contact-graspnet"])
+    ap.add_argument("--generators", nargs="+", default=["single-view", "antipodal", "contact-graspnet"])
     ap.add_argument("--json", default=None, help="also write the per-episode rows here")
     args = ap.parse_args()
     seeds = _seeds(args.seeds)
-    note = _ensure_generator_options()
     try:
         import torch
         threads = f"torch {torch.__version__} threads {torch.get_num_threads()}"
     except ImportError:
         threads = "torch not installed"
-    print(f"# atap: antipodal vs contact-graspnet  python {platform.python_version()}  cpus {os.cpu_count()}  "
-          f"{threads}  ({note})")
+    print(f"# atap: grasp generators {args.generators}  python {platform.python_version()}  cpus {os.cpu_count()}  "
+          f"{threads}")
     if "contact-graspnet" in args.generators:
         from atap.grasping.contact_graspnet import load_cgn_model
 

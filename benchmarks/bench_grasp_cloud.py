@@ -20,9 +20,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from atap.episode.config import ATAPConfig
-from atap.episode.session import StepRecord
+from atap.episode.session import StepRecord, grasp_generator_for
 from atap.episode.sim_episode import GRASP_ON_AFF_TOL, run_session_in_world
-from atap.grasping.types import make_grasp_generator
 from atap.sim.grasp_exec import execute_grasp
 from atap.sim.scenes import sample_scene
 
@@ -41,8 +40,7 @@ def _seeds(text: str) -> list[int]:
 def reselect(session, config: ATAPConfig):
     """The grasp decision of ``session``'s final state under ``config``'s grasp stage."""
     session.config = config
-    opts = config.antipodal.to_dict() if config.grasp_generator == "antipodal" else dict(config.grasp_generator_options)
-    session.grasp_generator = make_grasp_generator(config.grasp_generator, **opts)
+    session.grasp_generator = grasp_generator_for(config)
     session.rng = np.random.default_rng(config.seed)
     rec = StepRecord(t=session.t, n_frames=len(session.frames), hypotheses=[], H_t=0.0, r_t=0.0, decision="")
     return session._select_grasp(session.last_plan, rec)

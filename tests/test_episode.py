@@ -111,9 +111,9 @@ def test_cli_parse(capsys):
     assert "UnknownInstructionError" in capsys.readouterr().err
 
 
-def test_grasp_cloud_adds_completion_only_where_the_views_missed_the_surface():
+def test_imagined_surface_only_where_the_views_missed_it():
     """A completion sheet 2 mm off the observed face (misregistered duplicate) is dropped with the
-    default gap; the unobserved far face 2 cm away is added; gap 0 keeps both."""
+    default gap; the unobserved far face 2 cm away is kept; gap 0 keeps both; radius 0 none."""
     from types import SimpleNamespace
 
     from atap.episode.session import Session, StepRecord
@@ -124,22 +124,18 @@ def test_grasp_cloud_adds_completion_only_where_the_views_missed_the_surface():
     far_face = observed + [0.0, 0.0, 0.02]
     comp = np.concatenate([duplicate, far_face])
 
-    def cloud(config):
+    def imagined(config):
         s = Session.__new__(Session)
         s.config = config
         s.state = SimpleNamespace(points=observed, view_ids=np.zeros(len(observed), int),
                                   hypotheses=[SimpleNamespace(points=comp)])
-        s.frames = [SimpleNamespace(T_base_cam=np.eye(4))]
         rec = StepRecord(t=0, n_frames=1, hypotheses=[], H_t=0.0, r_t=0.0, decision="")
-        return s._grasp_cloud(SimpleNamespace(k_star=0), comp, rec)
+        return s._imagined_points(SimpleNamespace(k_star=0), comp, rec)
 
-    pts, vids = cloud(ATAPConfig())
-    assert len(pts) == len(observed) + len(far_face) and len(vids) == len(pts)
-    assert np.isclose(pts[len(observed):, 2], 0.02).all()
-    pts, _ = cloud(ATAPConfig(grasp_completion_gap=0.0))
-    assert len(pts) == len(observed) + len(comp)
-    pts, _ = cloud(ATAPConfig(grasp_completion_radius=0.0))
-    assert len(pts) == len(observed)
+    pts = imagined(ATAPConfig())
+    assert len(pts) == len(far_face) and np.isclose(pts[:, 2], 0.02).all()
+    assert len(imagined(ATAPConfig(grasp_completion_gap=0.0))) == len(comp)
+    assert len(imagined(ATAPConfig(grasp_completion_radius=0.0))) == 0
 
 
 @pytest.mark.parametrize("override", ["grasp_completion_gap=-0.01", "grasp_completion_radius=.nan", "scene_crop=-1"])

@@ -130,3 +130,27 @@ def test_too_few_points_and_bad_config():
         SingleViewConfig(quality_weights=(1.0, 1.0, 0.0, 0.0))
     with pytest.raises(ConfigError, match="tilt_deg"):
         SingleViewConfig(tilt_deg=(95.0,))
+
+
+def test_hypothesis_quality_prefers_the_grasp_every_placement_supports():
+    from atap.grasping.hypotheses import hypothesis_grasp_quality
+    from atap.grasping.types import GraspCandidate
+
+    def bar(y0):                                     # a 1.5 cm bar along x at y = y0 (one hypothesis' handle)
+        g = np.stack(np.meshgrid(np.linspace(-0.03, 0.03, 31), np.linspace(-0.0075, 0.0075, 6),
+                                 np.linspace(0.0, 0.015, 6)), -1).reshape(-1, 3)
+        return g + np.array([0.45, y0, 0.0])
+
+    def grasp(y):
+        T = np.eye(4)
+        T[:3, :3] = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])   # from above, closing along y
+        T[:3, 3] = [0.45, y, 0.0075]
+        return GraspCandidate(T_base_grasp=T, width=0.03, quality=0.9)
+
+    both = grasp(0.0)                      # the placements agree here
+    comps = [bar(0.0), bar(0.0), bar(0.025)]
+    qH, q = hypothesis_grasp_quality([both, grasp(0.025)], comps, np.array([0.4, 0.4, 0.2]))
+    assert q[0, 0] == q[0, 1] == 1.0 and q[0, 2] == 0.0            # third placement blocks the finger
+    assert 0.0 <= qH[1] < qH[0] < 0.8        # spread penalty: below the mean 0.8; the lone placement scores 0
+    agree, _ = hypothesis_grasp_quality([both], [bar(0.0)] * 3, np.ones(3) / 3)
+    assert agree[0] == 1.0

@@ -66,6 +66,12 @@ class ATAPConfig:
     grasp_completion_gap: float = 0.008
     """Completion points closer than this (m) to an observed target point are dropped, so the
     completion only fills surfaces the views missed (no doubled, misregistered sheets)."""
+    hypothesis_grasp_weight: float = 0.5
+    """λ_H: each candidate's quality becomes (1 − λ_H) s + λ_H q_H, q_H its hypothesis-weighted quality
+    across the K registered completions (``atap.grasping.hypotheses``); 0 disables. Applied only with
+    imagination in the grasp (grasp_completion_radius > 0)."""
+    hypothesis_grasp_beta: float = 0.5
+    """β: weight of the spread of q_k over the hypotheses subtracted from their weighted mean in q_H."""
     feasibility: str = "perceived"
     """Robot model of the benchmark's non-oracle methods: "perceived" (Panda IK from the URDF plus hand /
     approach-sweep collisions with the observed points and occluder boxes:
@@ -83,7 +89,9 @@ class ATAPConfig:
     def __post_init__(self) -> None:
         if self.feasibility not in ("perceived", "gt"):
             raise ConfigError(f"ATAPConfig.feasibility={self.feasibility!r}: choose 'perceived' or 'gt'")
-        for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop"):
+        if not 0.0 <= self.hypothesis_grasp_weight <= 1.0:
+            raise ConfigError(f"ATAPConfig.hypothesis_grasp_weight={self.hypothesis_grasp_weight!r}: must be in [0, 1]")
+        for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop", "hypothesis_grasp_beta"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")

@@ -94,8 +94,8 @@ def _oracle(config: ATAPConfig, robot, world, scene) -> ATAP:
 def _observed_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
     """Ablation "w/o imagination in the grasp": ATAP's views and termination, but the grasp stage
     sees observed geometry only (grasp_completion_radius = 0, like the paper's AnyGrasp on the
-    accumulated cloud), so the report separates what imagination adds to the grasp from what it adds
-    to view choice."""
+    accumulated cloud; no hypothesis-weighted grasp quality), so the report separates what imagination
+    adds to the grasp from what it adds to view choice."""
     return ATAP(effective_config("atap-observed-grasp", config), robot=robot)
 
 
@@ -146,7 +146,7 @@ def effective_config(method: str, config: ATAPConfig) -> ATAPConfig:
     if method in ("fixed-view", "atap-no-active"):
         return _with_T(config, 0)
     if method == "atap-observed-grasp":
-        return config.replace(grasp_completion_radius=0.0)
+        return config.replace(grasp_completion_radius=0.0, hypothesis_grasp_weight=0.0)
     if method == "atap-single-hyp":
         return config.replace(perception=replace(config.perception,
                                                  registration=replace(config.perception.registration, K=1)))

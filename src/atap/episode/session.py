@@ -24,6 +24,7 @@ from atap.errors import AtapError, EmptyMaskError, PerceptionError
 from atap.geometry.camera import backproject
 from atap.geometry.sampling import voxel_downsample
 from atap.geometry.transforms import apply
+from atap.grasping.hypotheses import hypothesis_grasp_quality
 from atap.grasping.ranking import rank_grasps_with_info
 from atap.grasping.types import make_grasp_generator
 from atap.observation import Observation
@@ -58,6 +59,14 @@ class AnyPose:
 
     def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
         return ReachResult(True, "ok")
+
+
+def grasp_generator_for(config: ATAPConfig):
+    """The grasp generator ``config`` names, with its own config section (single_view / antipodal) or
+    ``grasp_generator_options`` for the others."""
+    own = {"antipodal": config.antipodal, "single-view": config.single_view}.get(config.grasp_generator)
+    options = own.to_dict() if own is not None else dict(config.grasp_generator_options)
+    return make_grasp_generator(config.grasp_generator, **options)
 
 
 @dataclass
@@ -101,9 +110,7 @@ class Session:
         self.masks.reset()
         self.perception = PerceptionPipeline(config.perception)
         self.view_policy = view_policy if view_policy is not None else ViewPlanner(config.planner)
-        own = {"antipodal": config.antipodal, "single-view": config.single_view}.get(config.grasp_generator)
-        options = own.to_dict() if own is not None else dict(config.grasp_generator_options)
-        self.grasp_generator = make_grasp_generator(config.grasp_generator, **options)
+        self.grasp_generator = grasp_generator_for(config)
         self.frames: list[Observation] = []
         self.target_masks: list[np.ndarray] = []
         self.other_masks: list[list[np.ndarray]] = []
@@ -240,6 +247,19 @@ class Session:
                              "points near the affordance")
         return comp[near]
 
+    def _score_across_hypotheses(self, cands: list, rec: StepRecord) -> list:
+        """Candidates with quality (1 − λ_H) s + λ_H q_H (``atap.grasping.hypotheses``), when
+        imagination in the grasp is on; unchanged otherwise."""
+        lam, state = self.config.hypothesis_grasp_weight, self.state
+        if lam <= 0 or self.config.grasp_completion_radius <= 0 or not cands or not state.hypotheses:
+            return cands
+        qH, q = hypothesis_grasp_quality(cands, [h.points for h in state.hypotheses], state.weights,
+                                         beta=self.config.hypothesis_grasp_beta)
+        rec.notes.append(f"grasp quality across {len(state.hypotheses)} hypotheses: median q_H {np.median(qH):.2f}")
+        return [replace(c, quality=float(np.clip((1 - lam) * c.quality + lam * qh, 0.0, 1.0)),
+                        info={**c.info, "q_H": float(qh), "s_generator": float(c.quality)})
+                for c, qh in zip(cands, qH)]
+
     def _select_grasp(self, plan, rec: StepRecord) -> GraspDecision:
         t0 = time.perf_counter()
         A_ver, source = self._affordance_for_grasp(plan, rec)
@@ -261,6 +281,7 @@ class Session:
             rec.notes.append(f"grasp generation failed: {e}")
             return GraspDecision(None, 0.0, 0.0, affordance_source=source, ok=False, reason=f"grasp_generation: {e}",
                                  step=self.t, termination=plan.reason or "")
+        cands = self._score_across_hypotheses(cands, rec)
         rec.timings["grasp_generation"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         check = getattr(self.robot, "check_grasp_pose", None)

@@ -1,0 +1,51 @@
+"""Rewrite the README's generated result blocks from the report files ``atap report`` wrote.
+
+    .venv/bin/python scripts/update_readme.py          # rewrite README.md in place
+    .venv/bin/python scripts/update_readme.py --check  # exit 1 when a block differs from its file
+
+A block is the text between ``<!-- BEGIN generated: PATH -->`` and ``<!-- END generated -->``; it is
+replaced by the file at PATH (relative to the repository root) without its "# " title line, so no
+figure in those blocks is typed by hand. ``tests/test_readme.py`` runs the check.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<path>[^ ]+) -->\n)(?P<body>.*?)(<!-- END generated -->)", re.S)
+
+
+def generated(path: str) -> str:
+    """The block body for report file ``path``: its text without "# " title lines, ending in a newline."""
+    lines = (ROOT / path).read_text().splitlines()
+    return "\n".join(line for line in lines if not line.startswith("# ")).strip() + "\n"
+
+
+def render(readme: str) -> str:
+    """README text with every generated block rewritten from its file."""
+    return BLOCK.sub(lambda m: m.group(1) + generated(m.group("path")) + m.group(4), readme)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true")
+    ap.add_argument("--readme", default=str(ROOT / "README.md"))
+    a = ap.parse_args()
+    text = Path(a.readme).read_text()
+    new = render(text)
+    if a.check:
+        if new != text:
+            print("README generated blocks are stale: run scripts/update_readme.py", file=sys.stderr)
+            return 1
+        return 0
+    Path(a.readme).write_text(new)
+    print(f"rewrote {len(BLOCK.findall(text))} generated block(s) in {a.readme}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,31 @@
+"""Every generated result block in the README equals the report file it names (scripts/update_readme.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _tool():
+    spec = importlib.util.spec_from_file_location("_update_readme", ROOT / "scripts" / "update_readme.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_blocks_match_the_report_files():
+    tool = _tool()
+    text = (ROOT / "README.md").read_text()
+    blocks = tool.BLOCK.findall(text)
+    assert blocks, "the README has no generated result block"
+    assert tool.render(text) == text, "README result blocks are stale: run scripts/update_readme.py"
+
+
+def test_a_changed_figure_is_detected(tmp_path):
+    tool = _tool()
+    text = (ROOT / "README.md").read_text()
+    m = tool.BLOCK.search(text)
+    tampered = text[:m.start("body")] + m.group("body").replace("|", "| 99.9 |", 1) + text[m.end("body"):]
+    assert tool.render(tampered) != tampered
