@@ -87,6 +87,14 @@ def test_baseline_section_override_changes_only_that_baselines_key():
         plan_episodes(["juggle"], [0], ["atap"])
     assert cli_main(["bench", "--tasks", "knife-cut", "--seeds", "0", "--methods", "nope", "--out", "/tmp/x"]) == 2
     assert cli_main(["bench", "--tasks", "knife-cut", "--seeds", "0", "--set", "planner.nope=1", "--out", "/tmp/x"]) == 2
+    assert cli_main(["bench", "--split", "test", "--seeds", "0", "--out", "/tmp/x"]) == 2
+
+
+def test_splits_are_disjoint_dev_and_held_out_test_seeds():
+    from atap.cli import SPLITS, _seeds
+
+    dev, test = set(_seeds(SPLITS["dev"])), set(_seeds(SPLITS["test"]))
+    assert dev == set(range(100)) and test == set(range(1000, 1100)) and not dev & test
 
 
 def test_objects_file_is_part_of_the_key(tmp_path):

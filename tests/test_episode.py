@@ -11,7 +11,7 @@ from atap.episode.decisions import GraspDecision, NextView
 from atap.episode.recording import plan_from_recording, record_episode
 from atap.episode.session import ATAP
 from atap.episode.sim_episode import SimRobot, run_episode
-from atap.errors import ConfigError, InvalidObservationError, UnknownInstructionError
+from atap.errors import AtapError, ConfigError, InvalidObservationError, UnknownInstructionError
 from atap.sim.scenes import sample_scene
 
 
@@ -43,7 +43,7 @@ def test_session_api_returns_views_then_a_grasp(mug_scene):
         rec = session.trace[0]
         assert rec.hypotheses and "w" in rec.hypotheses[0] and "perception_update" in rec.timings
         assert json.dumps([r.to_dict() for r in session.trace])  # JSON-able trace
-        with pytest.raises(Exception):
+        with pytest.raises(AtapError, match="already returned its grasp"):
             session.step()
     finally:
         world.restore_state(state)

@@ -154,3 +154,10 @@ def test_hypothesis_quality_prefers_the_grasp_every_placement_supports():
     assert 0.0 <= qH[1] < qH[0] < 0.8        # spread penalty: below the mean 0.8; the lone placement scores 0
     agree, _ = hypothesis_grasp_quality([both], [bar(0.0)] * 3, np.ones(3) / 3)
     assert agree[0] == 1.0
+
+
+def test_part_too_low_gives_no_grasp_and_says_why():
+    g = np.stack(np.meshgrid(np.linspace(0.4, 0.45, 26), np.linspace(-0.02, 0.02, 21)), -1).reshape(-1, 2)
+    sticker = np.c_[g, np.full(len(g), 0.0005)]                # 0.5 mm above the table
+    grasps, info = SingleViewGraspGenerator().generate_with_info(sticker, None, np.random.default_rng(0))
+    assert grasps == [] and "below the table" in info["reason"]

@@ -10,7 +10,7 @@ import argparse
 import json
 import sys
 
-from atap.errors import AtapError
+from atap.errors import AtapError, ConfigError
 
 
 def _seeds(text: str) -> list[int]:
@@ -85,14 +85,23 @@ def _csv(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
+#: The scene splits: dev seeds for tuning and every development figure; test seeds only for the final
+#: reported table, run once with the parameters frozen (the paper: "all parameters are fixed before
+#: evaluation").
+SPLITS = {"dev": "0-99", "test": "1000-1099"}
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from atap.episode.config import load_config
     from atap.episode.methods import METHODS
     from atap.eval.bench import plan_episodes, run_bench
 
+    if args.split and args.seeds is not None:
+        raise ConfigError(f"give --split {args.split} or --seeds, not both")
+    seeds = args.seeds if args.seeds is not None else _seeds(SPLITS[args.split or "dev"])
     config = load_config(args.config, args.set)
     methods = args.methods if args.methods else list(METHODS)
-    specs = plan_episodes(args.tasks, args.seeds, methods, config, objects_file=args.objects,
+    specs = plan_episodes(args.tasks, seeds, methods, config, objects_file=args.objects,
                           with_trace=args.artifacts)
     summary = run_bench(specs, args.out, executor=args.executor, workers=args.workers, ray_address=args.ray_address,
                         retries=args.retries, artifacts=args.artifacts, retry_errors=args.retry_errors,
@@ -156,7 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("bench", help="run methods × tasks × seeds into a resumable results.jsonl")
     s.add_argument("--tasks", type=_csv, default=_csv("mug-pour,knife-cut,scissors-cut"),
                    help="comma-separated task ids (default: all three)")
-    s.add_argument("--seeds", type=_seeds, default=_seeds("0-99"), help="e.g. 0-99 or 1,5,7 (default 0-99)")
+    s.add_argument("--seeds", type=_seeds, default=None, help="e.g. 0-9 or 1,5,7 (default: the --split's seeds)")
+    s.add_argument("--split", choices=sorted(SPLITS), default=None,
+                   help="dev = seeds 0-99 (default; tuning), test = seeds 1000-1099 (final table, frozen parameters)")
     s.add_argument("--methods", type=_csv, default=None, help="comma-separated method ids (default: all registered)")
     s.add_argument("--out", required=True, help="results directory, e.g. results/NAME")
     s.add_argument("--workers", type=int, default=None, help="parallel episodes (default: CPU count)")

@@ -113,14 +113,15 @@ def load_recording(path: str | Path) -> tuple[dict, list[Observation], list[np.n
 
 
 def robot_for(name: str):
-    """Reachability model by name: "panda" (kinematic Panda + table, no scene objects) or "none"."""
+    """Reachability model by name: "perceived" (kinematic Panda + table, hand collisions with the
+    observed points), "panda" (kinematic Panda + table, no scene objects) or "none"."""
     if name == "none":
         return AnyPose()
-    if name == "panda":
-        from atap.episode.robots import PandaKinematicChecker
+    if name in ("panda", "perceived"):
+        from atap.episode.robots import PandaKinematicChecker, PerceivedSceneChecker
 
-        return PandaKinematicChecker()
-    raise ConfigError(f"unknown robot {name!r}; use 'panda' or 'none'")
+        return PandaKinematicChecker() if name == "panda" else PerceivedSceneChecker()
+    raise ConfigError(f"unknown robot {name!r}; use 'perceived', 'panda' or 'none'")
 
 
 def plan_from_recording(path: str | Path, robot: str | None = None) -> NextView | GraspDecision:
@@ -133,7 +134,7 @@ def plan_from_recording(path: str | Path, robot: str | None = None) -> NextView 
     provider = RecordedMasks(labels) if all(has_masks) else None
     if provider is None:
         config = config.replace(mask_provider="geometric")
-    atap = ATAP(config, robot=robot_for(robot or meta.get("robot", "panda")), mask_provider=provider)
+    atap = ATAP(config, robot=robot_for(robot or meta.get("robot", "perceived")), mask_provider=provider)
     session = atap.start(meta["instruction"], frames[0])
     decision = session.step()
     for obs in frames[1:]:
@@ -143,10 +144,10 @@ def plan_from_recording(path: str | Path, robot: str | None = None) -> NextView 
     return decision
 
 
-def record_episode(task: str, seed: int, out: str | Path, steps: int = 1, robot: str = "panda") -> Path:
+def record_episode(task: str, seed: int, out: str | Path, steps: int = 1, robot: str = "perceived") -> Path:
     """Run ATAP live in the simulator for ``steps`` frames and write them as a recording.
 
-    The live session uses the same robot model as ``atap plan`` (default: kinematic Panda), so
+    The live session uses the same robot model as ``atap plan`` (default: the perceived-scene Panda), so
     planning on the recording reproduces its decision; that decision is stored in
     ``live_decision.json``.
     """

@@ -45,7 +45,8 @@ class PerceivedSceneChecker:
     pose accuracy, joint limits, self and table collisions, and for grasps the pre-grasp, approach and
     lift paths). Collisions: the hand boxes (:mod:`atap.grasping.gripper`, fingers opened to
     width + ``open_margin`` as the sim Panda check does, plus the ``approach_clearance`` sweep behind
-    the palm) against the observed points the session hands over with :meth:`update_scene`. The
+    the palm: the travel from the pre-grasp, 0.10 m back along the approach as execution does it;
+    plus a ``wrist_extent`` box behind that for the flange and last links) against the observed points the session hands over with :meth:`update_scene`. The
     occluder boxes B_t are not used as occupied space: they are coarse hulls (a cake stand's box
     holds the mug under its plate).
     Target points between the fingers are expected; anything else in the hand is a collision. Nothing
@@ -55,9 +56,11 @@ class PerceivedSceneChecker:
     name = "perceived-scene"
 
     def __init__(self, kinematic: PandaKinematicChecker | None = None, padding: float = 0.002,
-                 approach_clearance: float = 0.05, open_margin: float = 0.01):
+                 approach_clearance: float = 0.10, open_margin: float = 0.01,
+                 wrist_extent: tuple[float, float, float] = (0.10, 0.10, 0.12)):
         self.kinematic = kinematic if kinematic is not None else PandaKinematicChecker()
         self.padding, self.approach_clearance, self.open_margin = padding, approach_clearance, open_margin
+        self.wrist_extent = tuple(wrist_extent)
         self._obstacles = np.zeros((0, 3))
         self._target = np.zeros((0, 3))
 
@@ -68,11 +71,26 @@ class PerceivedSceneChecker:
         self._obstacles = S[S[:, 2] > 0.005]
         self._target = np.asarray(target_points, float).reshape(-1, 3)
 
+    def _wrist_hits(self, T_base_grasp: np.ndarray, points: np.ndarray, approach_clearance: float) -> bool:
+        """Any point (M, 3) in the wrist box: ``wrist_extent`` (x, y, z) behind the palm, swept over the
+        pre-grasp travel (the flange and the last links, which the hand boxes do not cover)."""
+        from atap.grasping.gripper import PANDA_HAND
+
+        if len(points) == 0:
+            return False
+        loc = (points - T_base_grasp[:3, 3]) @ T_base_grasp[:3, :3]
+        back = PANDA_HAND.finger_length + PANDA_HAND.palm_extent[2]
+        wx, wy, wz = self.wrist_extent
+        return bool(np.any((np.abs(loc[:, 0]) <= wx / 2) & (np.abs(loc[:, 1]) <= wy / 2) & (loc[:, 2] <= -back)
+                           & (loc[:, 2] >= -back - approach_clearance - wz)))
+
     def _hand_hits(self, T_base_grasp: np.ndarray, width: float, approach_clearance: float) -> bool:
         from atap.grasping.gripper import points_in_gripper
         from atap.robot import PANDA_MAX_OPENING
 
         opening = min(width + self.open_margin, PANDA_MAX_OPENING)
+        if self._wrist_hits(T_base_grasp, np.concatenate([self._obstacles, self._target]), approach_clearance):
+            return True
         hit = False
         if len(self._obstacles):
             m = points_in_gripper(self._obstacles, T_base_grasp, opening, padding=self.padding,

@@ -260,10 +260,9 @@ class Session:
                         info={**c.info, "q_H": float(qh), "s_generator": float(c.quality)})
                 for c, qh in zip(cands, qH)]
 
-    def _select_grasp(self, plan, rec: StepRecord) -> GraspDecision:
-        t0 = time.perf_counter()
-        A_ver, source = self._affordance_for_grasp(plan, rec)
-        self.grasp_affordance = A_ver
+    def _propose_grasps(self, plan, A_ver: np.ndarray, rec: StepRecord) -> list:
+        """Grasp candidates on the observed target (+ imagined surface near A_ver), scored across the
+        hypotheses. Raises PerceptionError when the generator cannot work on the cloud."""
         cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
         points, view_ids = self.state.points, self.state.view_ids
         imagined = self._imagined_points(plan, A_ver, rec)
@@ -274,14 +273,29 @@ class Session:
             vids = np.argmin(np.linalg.norm(imagined[:, None] - cams[None], axis=2), axis=1)
             points = np.concatenate([points, imagined])
             view_ids = np.concatenate([view_ids, vids]).astype(view_ids.dtype)
+        cands = self.grasp_generator.generate(points, self.scene_points(), self.rng,
+                                              camera_positions=cams, view_ids=view_ids, **hints)
+        return self._score_across_hypotheses(cands, rec)
+
+    def grasp_candidates(self) -> tuple[list, np.ndarray]:
+        """(candidates, A) the grasp stage would rank after the latest step: for diagnostics and
+        tests (draws from the session's rng). Needs one step() first."""
+        if self.last_plan is None:
+            raise AtapError("grasp_candidates needs one step() first")
+        rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=[], H_t=0.0, r_t=0.0, decision="")
+        A, _ = self._affordance_for_grasp(self.last_plan, rec)
+        return self._propose_grasps(self.last_plan, A, rec), A
+
+    def _select_grasp(self, plan, rec: StepRecord) -> GraspDecision:
+        t0 = time.perf_counter()
+        A_ver, source = self._affordance_for_grasp(plan, rec)
+        self.grasp_affordance = A_ver
         try:
-            cands = self.grasp_generator.generate(points, self.scene_points(), self.rng,
-                                                  camera_positions=cams, view_ids=view_ids, **hints)
+            cands = self._propose_grasps(plan, A_ver, rec)
         except PerceptionError as e:
             rec.notes.append(f"grasp generation failed: {e}")
             return GraspDecision(None, 0.0, 0.0, affordance_source=source, ok=False, reason=f"grasp_generation: {e}",
                                  step=self.t, termination=plan.reason or "")
-        cands = self._score_across_hypotheses(cands, rec)
         rec.timings["grasp_generation"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         check = getattr(self.robot, "check_grasp_pose", None)

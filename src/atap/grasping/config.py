@@ -242,8 +242,9 @@ class SingleViewConfig:
     """Narrowest cross-section (m) kept (thinner is a single noisy sheet)."""
     collision_padding: float = 0.002
     """Inflation (m) of the finger and palm boxes in the point collision test."""
-    approach_clearance: float = 0.05
-    """Swept pre-grasp volume (m) behind the palm along -z that must be clear."""
+    approach_clearance: float = 0.10
+    """Swept volume (m) behind the palm along -z that must be clear: the travel from the pre-grasp
+    (execution backs off 0.10 m, ``GraspExecConfig.pregrasp_offset``)."""
     free_eps: float = 0.004
     """A sample counts as seen free when some frame's depth lies this far (m) beyond it."""
     max_unknown: float = 0.5

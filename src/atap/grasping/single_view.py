@@ -215,6 +215,10 @@ class SingleViewGraspGenerator:
         focus = None if focus_points is None else np.asarray(focus_points, float).reshape(-1, 3)
         seeds = self._seeds(P, valid, focus, rng)
         info["n_seeds"] = int(len(seeds))
+        if len(seeds) == 0:
+            info.update(n_grasps=0, t_total_s=time.perf_counter() - t0,
+                        reason="no observed target point has a usable normal (degenerate cloud)")
+            return [], info
         A, B, head = orientation_set(normals[seeds], cfg.tilt_deg, cfg.n_closing_angles)
         O, D = A.shape[1], len(cfg.depths)
         # candidate g = (seed s, orientation o, depth d), flattened
@@ -232,6 +236,10 @@ class SingleViewGraspGenerator:
         info["n_table_pre_rejected"] = int((~up).sum())
         a, b, hd, seed_of, origin0 = a[up], b[up], hd[up], seed_of[up], origin0[up]
         cand = np.flatnonzero(up)
+        if len(cand) == 0:
+            info.update(n_grasps=0, t_total_s=time.perf_counter() - t0,
+                        reason="every hand pose at the seeds goes below the table plane (part too low)")
+            return [], info
 
         S = np.zeros((0, 3)) if scene_points is None else _finite_points(scene_points, "scene_points")
         S = S[np.all(np.isfinite(S), axis=1)]
