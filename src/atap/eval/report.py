@@ -315,8 +315,8 @@ def write_occlusion(rows: list[dict], out: Path, results_dir) -> list[Path]:
             l, h = c.fgs_ci
             xs.append(j - 0.4 + (i + 0.5) * width)
             ys.append(100 * c.fgs_rate)
-            lo.append(100 * (c.fgs_rate - l))
-            hi.append(100 * (h - c.fgs_rate))
+            lo.append(max(0.0, 100 * (c.fgs_rate - l)))     # Wilson bounds at 0 % / 100 % can round past the rate
+            hi.append(max(0.0, 100 * (h - c.fgs_rate)))
         ax.bar(xs, ys, width=width * 0.95, label=v, yerr=[lo, hi], capsize=2, error_kw={"lw": 0.8})
     ax.set_xticks(range(len(BINS)), [f"{b}\n({scenes[b]} scenes)" for b in BINS])
     ax.set_ylabel("FGS (%)")
