@@ -35,9 +35,10 @@ GRASP_SOURCES = {
     "semantic-nbv": {SOURCE_GROUNDED, SOURCE_VISIBLE_AFFORDANCE, SOURCE_VISIBLE_TARGET},
     "atap-no-active": {"imagined"},
     "oracle-nbv": {"oracle-gt"},
+    "gt-grasp": {"gt-mesh"},
 }
 ATAP_SOURCES = {"verified", "best-hypothesis", "none"}
-T_ZERO = {"fixed-view", "atap-no-active"}
+T_ZERO = {"fixed-view", "atap-no-active", "gt-grasp"}
 
 BOX_C = np.array([0.45, 0.0, 0.04])
 BOX_E = np.array([0.08, 0.08, 0.08])

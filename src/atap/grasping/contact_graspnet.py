@@ -286,7 +286,7 @@ class ContactGraspNetGenerator:
         scene_points (M, 3) | None: the other observed points (clutter, table), base frame; they are
         network context and collision points. camera_positions (C, 3) / T_base_cam (4, 4): used only
         with input_frame "camera" (T_base_cam of the latest view; else a look-at pose from the last
-        camera position). view_ids is accepted for the protocol and ignored.
+        camera position). view_ids, frames and focus_points are accepted for the protocol and ignored.
         Returns [] when nothing survives (:meth:`generate_with_info` says why). Raises PerceptionError
         for fewer than ``min_target_points`` target points, InvalidObservationError for bad arrays.
         """
