@@ -118,6 +118,7 @@ class Session:
         self.trace: list[StepRecord] = []
         self.notes: list[str] = []
         self.state = None
+        self._scene_cache = None
         self.last_plan = None
         self.last_view_plan = None
         self.grasp_affordance: np.ndarray | None = None
@@ -201,7 +202,11 @@ class Session:
 
     # ------------------------------------------------------------------ grasping
     def scene_points(self) -> np.ndarray:
-        """(M, 3) observed non-target points (clutter + table) near the target, for grasp collisions."""
+        """(M, 3) observed non-target points (clutter + table) near the target, for grasp collisions.
+        Computed once per perception state (the feasibility model and the grasp generator share it)."""
+        cached = self._scene_cache
+        if cached is not None and cached[0] is self.state and cached[1] == len(self.frames):
+            return cached[2]
         c = self.state.points.mean(axis=0)
         pts = []
         for obs, tm in zip(self.frames, self.target_masks):
@@ -209,7 +214,9 @@ class Session:
             p = apply(obs.T_base_cam, p)
             pts.append(p[np.linalg.norm(p - c, axis=1) < self.config.scene_crop])
         allp = np.concatenate(pts) if pts else np.zeros((0, 3))
-        return voxel_downsample(allp, 0.004)[0]
+        out = voxel_downsample(allp, 0.004)[0]
+        self._scene_cache = (self.state, len(self.frames), out)
+        return out
 
     def _affordance_for_grasp(self, plan, rec: StepRecord) -> tuple[np.ndarray, str]:
         override = getattr(plan, "grasp_affordance", None)

@@ -31,6 +31,7 @@ import time
 from typing import Any, Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from atap.errors import ConfigError, PerceptionError
 from atap.geometry.camera import depth_residual
@@ -125,8 +126,8 @@ def narrowest_share(section: np.ndarray, approach_group: np.ndarray, depth_group
     section: (G,) cross-section widths (m); the groups are (G,) ints. 1 for the closing axis across the
     part's narrowest extent (a handle's width, a ring's wire), lower for oblique cuts along it.
     """
-    key = approach_group.astype(np.int64) * 1000 + depth_group
-    _, inv = np.unique(key, return_inverse=True)
+    _, inv = np.unique(np.stack([approach_group, depth_group], axis=1), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
     best = np.full(inv.max(initial=-1) + 1, np.inf)
     np.minimum.at(best, inv, section)
     return np.clip(best[inv] / np.maximum(section, 1e-9), 0.0, 1.0)
@@ -168,8 +169,6 @@ class SingleViewGraspGenerator:
         n = min(cfg.n_seeds, len(valid))
         if focus is None or len(focus) == 0 or cfg.focus_fraction == 0:
             return np.sort(rng.choice(valid, size=n, replace=False))
-        from scipy.spatial import cKDTree
-
         near = valid[cKDTree(focus).query(P[valid], distance_upper_bound=cfg.focus_radius)[0] <= cfg.focus_radius]
         k = min(len(near), int(round(cfg.focus_fraction * n)))
         chosen = rng.choice(near, size=k, replace=False) if k else near[:0]
