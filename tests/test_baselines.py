@@ -1,10 +1,11 @@
 """Baselines, ablations and bounds (issue 5 "Methods"): the METHODS registry, recon-nbv's volumetric
-information gain, semantic-nbv's stop on a grounded affordance, fixed-view grounding, the oracle's views,
+information gain, semantic-nbv's stop on an unoccluded target, fixed-view grounding, the oracle's views,
 and one closed-loop episode per method (default run: one task per method; full methods × tasks: slow)."""
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -21,7 +22,7 @@ from atap.geometry.camera import backproject
 from atap.geometry.raycast import box_mesh
 from atap.geometry.transforms import apply
 from atap.perception.types import Completion, Hypothesis
-from atap.planning.baselines import (REASON_FIXED_VIEW, REASON_GROUNDED, SOURCE_GROUNDED, SOURCE_VISIBLE_AFFORDANCE,
+from atap.planning.baselines import (REASON_FIXED_VIEW, REASON_UNOCCLUDED, SOURCE_GROUNDED, SOURCE_VISIBLE_AFFORDANCE,
                                      SOURCE_VISIBLE_TARGET, FixedViewPlanner, SemanticNBVPlanner, ground_affordance)
 from atap.planning.config import PlannerConfig
 from atap.planning.recon import ReconConfig, information_gain, integrate_tsdf
@@ -98,10 +99,10 @@ def test_registry_has_every_method_documented():
     assert effective_config("atap-no-active", cfg).planner.T == 0
     assert effective_config("atap-single-hyp", cfg).perception.registration.K == 1
     assert effective_config("recon-nbv", cfg) == cfg
-    tuned = cfg.with_overrides(["recon.min_gain=7", "grounding.min_points=3", "oracle.seen_fraction=0.5"])
+    tuned = cfg.with_overrides(["recon.min_gain=7", "grounding.max_target_occlusion=0.3", "oracle.seen_fraction=0.5"])
     assert effective_config("recon-nbv", tuned).recon.min_gain == 7
     assert effective_config("recon-nbv", tuned).grounding == cfg.grounding       # not read by recon-nbv
-    assert effective_config("semantic-nbv", tuned).grounding.min_points == 3
+    assert effective_config("semantic-nbv", tuned).grounding.max_target_occlusion == 0.3
     assert effective_config("oracle-nbv", tuned).oracle.seen_fraction == 0.5
     assert effective_config("atap", tuned) == cfg
     assert describe_method("recon-nbv", tuned)["params"] == {"recon": tuned.recon.to_dict()}
@@ -174,17 +175,39 @@ def test_fixed_view_grasps_on_visible_affordance_or_falls_back():
 
 
 # ---------------------------------------------------------------------------------------------- semantic-nbv
-def test_semantic_nbv_stops_at_t0_when_affordance_is_visible():
+def occluded(frame, share: float):
+    """The frame with a flat occluder 0.3 m from the camera over the left ``share`` of the image columns."""
+    depth = frame.obs.depth.copy()
+    cols = np.zeros(depth.shape, bool)
+    cols[:, : int(share * depth.shape[1])] = True
+    depth[cols] = 0.3
+    return SimpleNamespace(obs=replace(frame.obs, depth=depth), target=frame.target & ~cols)
+
+
+def test_semantic_nbv_stops_when_the_target_is_unoccluded_whatever_the_affordance():
+    """APeG-like stop: the target is fully visible, so semantic-nbv stops at t = 0 even though the
+    affordance face is hidden; it grasps on what it could ground (here: nothing, the recorded fallback)."""
     f = side_frame(np.pi)
     state = SimpleNamespace(points=observed_points(f))
     planner = SemanticNBVPlanner(PlannerConfig())
-    dec = planner.plan([box_hypothesis((0, -1.0))], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state)
-    assert dec.terminate and dec.reason == REASON_GROUNDED and dec.t == 0
-    assert dec.grasp_affordance[1] == SOURCE_GROUNDED and len(dec.grasp_affordance[0]) >= 10
+    for face, source in (((0, -1.0), SOURCE_GROUNDED), ((0, 1.0), SOURCE_VISIBLE_TARGET)):
+        dec = planner.plan([box_hypothesis(face)], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state)
+        assert dec.terminate and dec.reason == REASON_UNOCCLUDED and dec.t == 0, dec.message
+        assert dec.grasp_affordance[1] == source
+
+
+def test_semantic_nbv_moves_while_the_target_is_partly_occluded():
+    """Half the target hidden in the current view: semantic-nbv moves, even with the affordance in sight."""
+    f = occluded(side_frame(np.pi), 0.5)
+    state = SimpleNamespace(points=observed_points(f))
+    dec = SemanticNBVPlanner(PlannerConfig()).plan([box_hypothesis((0, -1.0))], np.ones(1), [f.obs], [], BOX_C,
+                                                   AnyPose(), 0, state=state)
+    assert not dec.terminate and dec.next_view is not None
+    assert dec.chosen_scores()["target_occlusion"] > 0.3
 
 
 def test_semantic_nbv_looks_for_unseen_target_surface_when_affordance_hidden():
-    f = side_frame(np.pi)
+    f = occluded(side_frame(np.pi), 0.5)
     state = SimpleNamespace(points=observed_points(f))
     planner = SemanticNBVPlanner(PlannerConfig())
     dec = planner.plan([box_hypothesis((0, 1.0))], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state)

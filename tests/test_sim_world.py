@@ -195,6 +195,45 @@ def test_check_camera_pose_leaves_state_unchanged(scene):
     np.testing.assert_array_equal(world.panda.snapshot(), snap)
 
 
+def test_batched_camera_checks_equal_single_checks(scene):
+    """check_camera_poses batches the IK over poses; every answer equals the pose checked alone."""
+    from atap.planning.candidates import view_candidates
+    from atap.planning.config import PlannerConfig
+
+    world, _ = scene
+    cands = view_candidates(np.array([*BOX_XY, 0.04]), PlannerConfig())
+    far = look_at([2.0, 0.0, 0.5], [0.45, 0.0, 0.0])
+    poses = np.concatenate([cands, far[None]])
+    batched = world.check_camera_poses(poses)
+    alone = [world.check_camera_pose(T) for T in poses]
+    assert batched == alone
+    reasons = {r.reason for r in batched}
+    assert "ok" in reasons and "workspace" in reasons and len(reasons) >= 3   # the batch mixes outcomes
+
+
+def test_occupied_voxels_block_the_arm_and_respect_ignored_links(scene):
+    """Known occupied space (set_occupied_voxels) collides the arm like an object: a cube where the
+    forearm stands makes the view infeasible, even as the last of > 2048 cubes (several bodies)."""
+    world, _ = scene
+    T_req = look_at([0.6, -0.15, 0.45], [0.45, 0.0, 0.0])
+    res = world.check_camera_pose(T_req)
+    assert res.ok
+    snap = world.panda.snapshot()
+    world.panda.reset_arm(np.array(res.joints))
+    forearm = np.array(world.client.getLinkState(world.panda.body, 4)[4])   # panda_link5 origin
+    world.panda.restore(snap)
+    far = np.stack(np.meshgrid(np.arange(50), np.arange(50), [0]), -1).reshape(-1, 3) * 0.02 + [-2.0, -2.0, 0.5]
+    try:
+        world.set_occupied_voxels(np.concatenate([far, forearm[None]]), 0.03)
+        assert world.check_camera_pose(T_req).reason == "collision"
+        world.set_occupied_voxels(forearm[None], 0.03, ignore_links=range(11))
+        assert world.check_camera_pose(T_req).ok
+    finally:
+        world.set_occupied_voxels(np.zeros((0, 3)), 0.03)
+    assert world.check_camera_pose(T_req) == res
+    np.testing.assert_array_equal(world.panda.snapshot(), snap)
+
+
 def test_bad_inputs_raise_typed_errors(scene):
     world, _ = scene
     with pytest.raises(ConfigError, match="4, 4"):

@@ -31,3 +31,7 @@ class ObjectSpecError(AtapError, ValueError):
 
 class PerceptionError(AtapError):
     """A perception stage could not produce a result from the given data."""
+
+
+class GroundTruthAccessError(AtapError, PermissionError):
+    """A non-oracle method read simulator ground truth (poses, meshes, body ids) it must not see."""

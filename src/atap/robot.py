@@ -8,7 +8,7 @@ toward the object), +y the finger closing axis (the Panda hand's finger joint ax
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -41,3 +41,20 @@ class ReachabilityChecker(Protocol):
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
         """Check IK, pose accuracy, joint limits and collisions for the camera pose, without moving."""
         ...
+
+
+@runtime_checkable
+class BatchReachabilityChecker(ReachabilityChecker, Protocol):
+    """A checker that can also answer many camera poses in one call (e.g. IK batched over poses)."""
+
+    def check_camera_poses(self, T_base_cams: np.ndarray) -> list[ReachResult]:
+        """One ReachResult per pose of (P, 4, 4), in order, equal to checking each alone."""
+        ...
+
+
+def check_camera_poses(checker: ReachabilityChecker, T_base_cams: np.ndarray) -> list[ReachResult]:
+    """ReachResults of (P, 4, 4) camera poses: the checker's batched query when it has one
+    (:class:`BatchReachabilityChecker`), else one :meth:`~ReachabilityChecker.check_camera_pose` each."""
+    if isinstance(checker, BatchReachabilityChecker):
+        return list(checker.check_camera_poses(T_base_cams))
+    return [checker.check_camera_pose(T) for T in T_base_cams]

@@ -175,14 +175,19 @@ def describe_method(method: str, config: ATAPConfig | None = None) -> dict:
 def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
     """The ATAP factory of ``method`` for a simulated world. Robot model: the perceived-scene checker
     for non-oracle methods when ``config.feasibility == "perceived"`` (default), else the sim Panda
-    with its true bodies (always for the oracle bounds)."""
+    with its true bodies (always for the oracle bounds). Non-oracle builders get ground-truth guards
+    (:mod:`atap.episode.gt_guard`) in place of ``world`` and ``scene``."""
     from atap.episode.sim_episode import SimRobot
+
+    from atap.episode.gt_guard import guarded
 
     _check(method)
     if config.feasibility == "perceived" and method not in ORACLE_METHODS:
         robot = perceived_checker()
-    else:
+    else:       # the GT checker: an oracle bound's, or a non-oracle method's named option feasibility="sim"
         robot = SimRobot(world, grasp_exclude=(scene.target_id,) if scene is not None else ())
+    if method not in ORACLE_METHODS and world is not None:
+        world, scene = guarded(world, scene, method)
     return METHODS[method](config, robot, world, scene)
 
 

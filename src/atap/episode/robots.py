@@ -31,8 +31,35 @@ class PandaKinematicChecker:
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
         return self._robot.check_camera_pose(T_base_cam)
 
+    def check_camera_poses(self, T_base_cams: np.ndarray) -> list[ReachResult]:
+        return self._robot.check_camera_poses(T_base_cams)
+
     def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
         return self._robot.check_grasp_pose(T_base_grasp, width)
+
+    def base_envelope(self, margin: float) -> tuple[float, float]:
+        """(radius, top) in m: the vertical cylinder about the base axis that holds panda_link0 and
+        panda_link1 at every joint-1 angle (the largest AABB half-width over a joint-1 sweep; the links
+        are near-cylinders about the axis) grown by ``margin``."""
+        world, body = self._world, self._world.panda.body
+        saved = world.panda.snapshot()
+        radius, top = 0.0, 0.0
+        try:
+            for q1 in np.linspace(world.panda.lower[0], world.panda.upper[0], 9):
+                q = world.panda.arm_q()
+                q[0] = q1
+                world.panda.reset_arm(q)
+                for link in (-1, 0):
+                    lo, hi = (np.array(v) for v in world.client.getAABB(body, link))
+                    radius = max(radius, float(np.abs(np.concatenate([lo[:2], hi[:2]])).max()))
+                    top = max(top, float(hi[2]))
+        finally:
+            world.panda.restore(saved)
+        return radius + margin, top + margin
+
+    def set_occupied_voxels(self, centres: np.ndarray, size: float, ignore_links=()) -> None:
+        """Known occupied space for the arm checks (:meth:`atap.sim.world.World.set_occupied_voxels`)."""
+        self._world.set_occupied_voxels(centres, size, ignore_links)
 
     def close(self) -> None:
         self._world.close()
@@ -46,9 +73,12 @@ class PerceivedSceneChecker:
     lift paths). Collisions: the hand boxes (:mod:`atap.grasping.gripper`, fingers opened to
     width + ``open_margin`` as the sim Panda check does, plus the ``approach_clearance`` sweep behind
     the palm: the travel from the pre-grasp, 0.10 m back along the approach as execution does it;
-    plus a ``wrist_extent`` box behind that for the flange and last links) against the observed points the session hands over with :meth:`update_scene`. The
-    occluder boxes B_t are not used as occupied space: they are coarse hulls (a cake stand's box
-    holds the mug under its plate).
+    plus a ``wrist_extent`` box behind that for the flange and last links) against the observed points
+    the session hands over with :meth:`update_scene`. The arm links (panda_link1..7) are collided in
+    PyBullet with those points voxelised into ``arm_voxel`` cubes (known occupied space, as an
+    OctoMap in a MoveIt stack), at the camera poses, the grasp and the pre-grasp. The occluder boxes
+    B_t are not used as occupied space: they are coarse hulls (a cake stand's box holds the mug under
+    its plate).
     Target points between the fingers are expected; anything else in the hand is a collision. Nothing
     unobserved is known here, so physics still judges the executed grasp.
     """
@@ -57,19 +87,32 @@ class PerceivedSceneChecker:
 
     def __init__(self, kinematic: PandaKinematicChecker | None = None, padding: float = 0.002,
                  approach_clearance: float = 0.10, open_margin: float = 0.01,
-                 wrist_extent: tuple[float, float, float] = (0.10, 0.10, 0.12)):
+                 wrist_extent: tuple[float, float, float] = (0.10, 0.10, 0.12), arm_voxel: float = 0.01,
+                 self_filter_margin: float = 0.02):
         self.kinematic = kinematic if kinematic is not None else PandaKinematicChecker()
         self.padding, self.approach_clearance, self.open_margin = padding, approach_clearance, open_margin
+        self.arm_voxel = arm_voxel
+        self.base_envelope = self.kinematic.base_envelope(self_filter_margin)
         self.wrist_extent = tuple(wrist_extent)
         self._obstacles = np.zeros((0, 3))
         self._target = np.zeros((0, 3))
 
     def update_scene(self, target_points: np.ndarray, scene_points: np.ndarray, boxes=()) -> None:
-        """Set the perceived scene: target points (N, 3) and other observed points (M, 3) (table points
-        below 5 mm are dropped: the kinematic world has the table). boxes (B_t) are accepted, not used."""
+        """Set the perceived scene: target points (N, 3) and other observed points (M, 3). Dropped: table
+        points below 5 mm (the kinematic world has the table) and the robot's own base (self-filter:
+        points inside :meth:`PandaKinematicChecker.base_envelope`, which the wrist camera sees when it
+        looks back). boxes (B_t) are accepted, not used."""
+        from atap.sim.panda import FINGER_LINKS, HAND_LINK
+
         S = np.asarray(scene_points, float).reshape(-1, 3)
-        self._obstacles = S[S[:, 2] > 0.005]
+        radius, top = self.base_envelope
+        on_robot = (np.linalg.norm(S[:, :2], axis=1) <= radius) & (S[:, 2] <= top)
+        self._obstacles = S[(S[:, 2] > 0.005) & ~on_robot]
         self._target = np.asarray(target_points, float).reshape(-1, 3)
+        occupied = np.concatenate([self._obstacles, self._target])
+        cells = np.unique(np.floor(occupied / self.arm_voxel).astype(np.int64), axis=0)
+        self.kinematic.set_occupied_voxels((cells + 0.5) * self.arm_voxel, self.arm_voxel,
+                                           ignore_links=(HAND_LINK, *FINGER_LINKS))
 
     def _wrist_hits(self, T_base_grasp: np.ndarray, points: np.ndarray, approach_clearance: float) -> bool:
         """Any point (M, 3) in the wrist box: ``wrist_extent`` (x, y, z) behind the palm, swept over the
@@ -103,16 +146,20 @@ class PerceivedSceneChecker:
         return hit
 
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
-        res = self.kinematic.check_camera_pose(T_base_cam)
-        if not res.ok:
-            return res
+        return self.check_camera_poses(np.asarray(T_base_cam, float)[None])[0]
+
+    def check_camera_poses(self, T_base_cams: np.ndarray) -> list[ReachResult]:
+        """Kinematic check of each camera pose (P, 4, 4), batched; then the fully open hand at a
+        kinematically reachable pose must hold no perceived point."""
         from atap.geometry.transforms import invert
         from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
 
-        T_hand = T_base_cam @ invert(self.kinematic.T_hand_cam)
-        if self._hand_hits(T_hand @ T_HAND_GRASP, PANDA_MAX_OPENING, 0.0):
-            return ReachResult(False, "collision", res.pos_err, res.ang_err)
-        return res
+        results = self.kinematic.check_camera_poses(T_base_cams)
+        T_cam_grasp = invert(self.kinematic.T_hand_cam) @ T_HAND_GRASP
+        for i, res in enumerate(results):
+            if res.ok and self._hand_hits(T_base_cams[i] @ T_cam_grasp, PANDA_MAX_OPENING, 0.0):
+                results[i] = ReachResult(False, "collision", res.pos_err, res.ang_err)
+        return results
 
     def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
         if self._hand_hits(T_base_grasp, width, self.approach_clearance):

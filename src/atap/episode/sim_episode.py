@@ -13,14 +13,16 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from atap.episode.decisions import GraspDecision, NextView
-from atap.errors import AtapError
+from atap.errors import AtapError, GroundTruthAccessError
 from atap.geometry.transforms import invert
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP, ReachResult
 from atap.sim.grasp_exec import check_grasp_motion, execute_grasp
 from atap.sim.gt_visibility import affordance_visibility
 
 FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
-AFFORDANCE_TOL = 0.02   #: predicted affordance centroid within this of the GT affordance = correct (m)
+AFFORDANCE_TOL = 0.02   #: loose: predicted affordance centroid or median point within this of the GT affordance (m)
+STRICT_AFFORDANCE_TOL = 0.01   #: strict: a predicted affordance point within this of the GT part is correct (m)
+STRICT_AFFORDANCE_SHARE = 0.5  #: strict: the prediction is correct when more than this share of its points are
 GRASP_ON_AFF_TOL = 0.015  #: grasp centre within this of the GT affordance = functional selection (m)
 
 
@@ -38,6 +40,9 @@ class SimRobot:
 
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
         return self.world.check_camera_pose(T_base_cam)
+
+    def check_camera_poses(self, T_base_cams: np.ndarray) -> list[ReachResult]:
+        return self.world.check_camera_poses(T_base_cams)
 
     def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
         """IK + collision at the grasp (fingers open to width + 1 cm), then the same pre-grasp,
@@ -65,6 +70,10 @@ class EpisodeResult:
     failure_stage: str | None
     failure_reason: str
     affordance_visibility: float
+    affordance_precision: float | None
+    """Share of the predicted affordance points within STRICT_AFFORDANCE_TOL of the GT part (None: none predicted)."""
+    affordance_loose_ok: bool
+    """The loose criterion: predicted centroid or median point within AFFORDANCE_TOL of the GT affordance."""
     grasp: dict
     execution: dict
     timings: dict
@@ -80,22 +89,41 @@ class EpisodeResult:
         return d
 
 
+def affordance_precision(predicted: np.ndarray | None, gt_affordance: np.ndarray) -> float | None:
+    """Share of predicted affordance points (N, 3) within STRICT_AFFORDANCE_TOL of the GT affordance
+    points (M, 3); None when nothing was predicted."""
+    if predicted is None or len(predicted) == 0:
+        return None
+    d, _ = cKDTree(gt_affordance).query(np.asarray(predicted, float).reshape(-1, 3))
+    return float(np.mean(d <= STRICT_AFFORDANCE_TOL))
+
+
+def affordance_loose_ok(predicted: np.ndarray | None, gt_affordance: np.ndarray) -> bool:
+    """The loose criterion: the predicted centroid or median point within AFFORDANCE_TOL of the GT affordance."""
+    if predicted is None or len(predicted) == 0:
+        return False
+    gt = cKDTree(gt_affordance)
+    return bool(gt.query(predicted.mean(axis=0))[0] <= AFFORDANCE_TOL or np.median(gt.query(predicted)[0]) <= AFFORDANCE_TOL)
+
+
 def classify_failure(gt_affordance: np.ndarray, decision: GraspDecision | None, outcome, perception_ok: bool,
                      predicted_affordance: np.ndarray | None) -> tuple[str | None, str]:
     """Failure-flow stage (paper Sec. V.D) from GT: where did the first thing go wrong?
 
     gt_affordance: (M, 3) GT affordance points at the target's pose when the grasp was chosen
-    (before execution moved it)."""
+    (before execution moved it). The affordance stage uses the strict criterion: more than
+    STRICT_AFFORDANCE_SHARE of the predicted points within STRICT_AFFORDANCE_TOL of the GT part."""
     if outcome is not None and outcome.fgs:
         return None, "ok"
     if not perception_ok:
         return "target_localisation", "target not segmented / perception failed"
-    gt = cKDTree(gt_affordance)
-    if predicted_affordance is None or len(predicted_affordance) == 0:
+    precision = affordance_precision(predicted_affordance, gt_affordance)
+    if precision is None:
         return "affordance_prediction", "no affordance predicted"
-    if gt.query(predicted_affordance.mean(axis=0))[0] > AFFORDANCE_TOL and \
-            np.median(gt.query(predicted_affordance)[0]) > AFFORDANCE_TOL:
-        return "affordance_prediction", "predicted affordance is not on the GT affordance"
+    if precision <= STRICT_AFFORDANCE_SHARE:
+        return "affordance_prediction", (f"predicted affordance is not on the GT affordance (≤ {STRICT_AFFORDANCE_SHARE:.0%} "
+                                         f"of its points within {STRICT_AFFORDANCE_TOL * 100:.0f} cm)")
+    gt = cKDTree(gt_affordance)
     if decision is None or not decision.ok:
         return "grasp_selection", decision.reason if decision is not None else "no grasp decision"
     if gt.query(decision.T_base_grasp[:3, 3])[0] > GRASP_ON_AFF_TOL:
@@ -155,6 +183,8 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
             decision, poses = gt_grasp_decision(world, scene), [world.camera_pose()]
         else:
             session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress)
+    except GroundTruthAccessError:
+        raise
     except AtapError as e:
         perception_ok = False
         notes.append(f"{type(e).__name__}: {e}")
@@ -190,5 +220,7 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
         task=scene.task.task_id, seed=scene.seed, method=method, gs=bool(outcome.gs) if outcome else False,
         fgs=bool(outcome.fgs) if outcome else False, steps=len(poses) - 1, o_aff=float(scene.o_aff),
         failure_stage=stage, failure_reason=reason, affordance_visibility=vis,
+        affordance_precision=affordance_precision(predicted, gt_affordance),
+        affordance_loose_ok=affordance_loose_ok(predicted, gt_affordance),
         grasp=decision.to_dict() if decision is not None else {}, execution=outcome.to_dict() if outcome else {},
         timings=timings, trace=trace, notes=notes, session=session)

@@ -107,6 +107,7 @@ def base_row(spec: EpisodeSpec) -> dict:
         "config": spec.config, "config_hash": spec.config_hash, "objects": spec.objects, "objects_sha": spec.objects_sha,
         "gs": False, "fgs": False, "steps": None, "o_aff": None, "o_aff_bin": None,
         "failure_stage": None, "failure_reason": "", "affordance_visibility": None,
+        "affordance_precision": None, "affordance_loose_ok": None,
         "scene": None, "grasp": None, "execution": None, "trace_summary": [], "notes": [], "artifact": None,
         "timings": {}, "runtime": {"worker": f"{socket.gethostname()}:{os.getpid()}"},
     }
@@ -172,7 +173,9 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
                "episode": time.perf_counter() - t0}
     row.update(gs=bool(d["gs"]), fgs=bool(d["fgs"]), steps=int(d["steps"]),
                failure_stage=d["failure_stage"], failure_reason=d["failure_reason"],
-               affordance_visibility=float(d["affordance_visibility"]), grasp=d["grasp"],
+               affordance_visibility=float(d["affordance_visibility"]),
+               affordance_precision=d["affordance_precision"], affordance_loose_ok=bool(d["affordance_loose_ok"]),
+               grasp=d["grasp"],
                execution=d["execution"], notes=list(d["notes"]), trace_summary=trace_summary(trace),
                timings=timings)
     if spec.with_trace:

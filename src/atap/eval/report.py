@@ -380,8 +380,29 @@ def failure_flow(rows: list[dict]) -> dict:
     return out
 
 
+def affordance_accuracy(rows: list[dict]) -> dict:
+    """variant -> {"n", "predicted", "mean_precision", "strict", "loose"} over episodes that ran: the
+    mean share of predicted affordance points within 1 cm of the GT part, the share of episodes where
+    it is above 0.5 (strict, what the failure flow uses) and the loose centroid-or-median-within-2 cm
+    rate. Rows written before these fields existed count in n only."""
+    out = {}
+    for v, vrows in sorted(_group(rows, "variant").items(), key=lambda kv: variant_order(rows).index(kv[0])):
+        ran = [r for r in Cell(vrows).rows if r.get("status") == "ok" and "affordance_precision" in r]
+        prec = [r["affordance_precision"] for r in ran if r["affordance_precision"] is not None]
+        out[v] = {"n": len(ran), "predicted": len(prec), "mean_precision": _mean(prec) if prec else None,
+                  "strict": sum(p > 0.5 for p in prec) / len(ran) if ran else None,
+                  "loose": sum(bool(r.get("affordance_loose_ok")) for r in ran) / len(ran) if ran else None}
+    return out
+
+
 def write_failure_flow(rows: list[dict], out: Path, results_dir) -> list[Path]:
     flow = failure_flow(rows)
+    acc = affordance_accuracy(rows)
+    aheader = ["Method", "episodes", "with a prediction", "mean precision (1 cm)", "precision > 0.5 (strict)",
+               "centroid/median ≤ 2 cm (loose)"]
+    abody = [[f"`{v}`", str(a["n"]), str(a["predicted"]), _num(a["mean_precision"]),
+              _pct(a["strict"]) if a["strict"] is not None else "–", _pct(a["loose"]) if a["loose"] is not None else "–"]
+             for v, a in acc.items()]
     header = ["Method", "n", "FGS"] + [STAGE_LABELS[s] for s in FAILURE_STAGES] + ["error", "other"]
     body = [[f"`{v}`", str(c["n"]), str(c["fgs"])] + [str(c[s]) for s in FAILURE_STAGES] + [str(c["error"]),
                                                                                           str(c["other"])]
@@ -405,12 +426,17 @@ def write_failure_flow(rows: list[dict], out: Path, results_dir) -> list[Path]:
             reasons.append(f"- `{v}`: " + "; ".join(f"{STAGE_LABELS.get(s, s)}: {reason} ({n})" for (s, reason), n in top))
     md = ["# Failure flow (paper Sec. V.D)\n", _header(rows, results_dir),
           "Each unsuccessful episode (no FGS) is assigned to the first stage that went wrong, judged with GT: "
-          "target localisation (perception failed), affordance prediction (predicted affordance not on the GT "
-          "part), grasp selection (no grasp, or grasp off the GT affordance), grasp execution (an on-affordance "
+          "target localisation (perception failed), affordance prediction (at most half of the predicted "
+          "affordance points within 1 cm of the GT part), grasp selection (no grasp, or grasp off the GT affordance), grasp execution (an on-affordance "
           "grasp that failed physically). *error*: the episode raised / its worker was lost (after retries).\n",
           RULES + "\n", "## Counts by stage\n", _md_table(header, body),
           "\n## Flow (episodes remaining after each stage; the last column equals FGS)\n", _md_table(fheader, fbody),
-          "\n## Most frequent failure reasons\n", "\n".join(reasons) + "\n"]
+          "\n## Most frequent failure reasons\n", "\n".join(reasons) + "\n",
+          "\n## Affordance prediction, strict and loose\n",
+          "Precision: the share of the predicted affordance points (the set the grasp was ranked with) within "
+          "1 cm of the GT part. The failure flow counts a prediction as correct when it is above 0.5 (strict); "
+          "the loose criterion (centroid or median point within 2 cm) is shown for comparison.\n",
+          _md_table(aheader, abody) + "\n"]
     p = out / "failure_flow.md"
     p.write_text("\n".join(md))
     return [p]

@@ -22,6 +22,9 @@ o_aff, o_aff_bin       initial affordance occlusion and its bin "low" | "moderat
 failure_stage          null on FGS, else one of FAILURE_STAGES (null on error rows)
 failure_reason         free text ("ok" on FGS)
 affordance_visibility  GT affordance fraction seen in any view of the episode
+affordance_precision   share of the predicted affordance points (the set the grasp was ranked
+                       with) within 1 cm of the GT part; null when none was predicted
+affordance_loose_ok    the loose criterion: predicted centroid or median within 2 cm
 scene                  ``Scene.summary()`` (mode, attempt, n_clutter, rejections)
 grasp, execution       the GraspDecision and the execution outcome as dicts
 trace_summary          per planning step: t, decision, termination, H_t, r_t, n_feasible, view score

@@ -22,7 +22,9 @@ Quality s ∈ [0, 1] (the paper's s_AG slot):
     q_known = share of finger samples seen free; q_sup = min(1, n_closing / support_points_ref);
     minus ``imagined_contact_penalty`` per contact on an imagined (unobserved) point;
     q_head = |a · n| (head-on approach); q_narrow = the narrowest section over the closing angles of the
-    grasp's (seed, approach, depth) / its own section (1 across the part, < 1 for oblique cuts).
+    grasp's (seed, approach, depth) / its own section (1 across the part, < 1 for oblique cuts), the
+    minimum taken over every cut with a section before the collision tests: where only oblique cuts
+    fit between the clutter, they keep their low score.
 """
 
 from __future__ import annotations
@@ -300,11 +302,14 @@ class SingleViewGraspGenerator:
             wide = ok & (sec + cfg.width_margin > cfg.max_opening)
             stats["too_wide"] += int(wide.sum())
             sec_ok[g], sec_lo[g], sec_hi[g] = ok & ~wide & (sec >= cfg.min_section), lo, hi
-        # stage 2, survivors against every collision point: fingers, palm and approach sweep
+        # q_narrow from the part's geometry: every cut with a section, before any collision test
         live = np.flatnonzero(sec_ok)
+        q_narrow = np.zeros(G)
+        q_narrow[live] = narrowest_share(sec_hi[live] - sec_lo[live], cand[live] // (cfg.n_closing_angles * n_depths),
+                                         cand[live] % n_depths)
+        # stage 2, survivors against every collision point: fingers, palm and approach sweep
         if len(live):       # per seed, the most promising cuts only (head-on, across the part) go on
-            pre = head[live] + narrowest_share(sec_hi[live] - sec_lo[live], cand[live] // (cfg.n_closing_angles * n_depths),
-                                               cand[live] % n_depths)
+            pre = head[live] + q_narrow[live]
             order = np.lexsort((-pre, seed_of[live]))
             srt = seed_of[live][order]
             rank = np.arange(len(order)) - np.searchsorted(srt, srt, side="left")
@@ -366,8 +371,7 @@ class SingleViewGraspGenerator:
         wk, ws, wa, wn = cfg.quality_weights
         q_sup = np.minimum(1.0, nsup / cfg.support_points_ref)
         q_head = head[gsel]
-        q_narrow = narrowest_share(width - cfg.width_margin, cand[gsel] // (cfg.n_closing_angles * n_depths),
-                                   cand[gsel] % n_depths)
+        q_narrow = q_narrow[gsel]
         s = wk * known + ws * q_sup + wa * q_head + wn * q_narrow - cfg.imagined_contact_penalty * imag
         terms = {"q_known": known, "q_support": q_sup, "q_head": q_head, "q_narrow": q_narrow,
                  "n_support": nsup.astype(float), "imagined_contacts": imag.astype(float)}

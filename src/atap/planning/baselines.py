@@ -42,18 +42,18 @@ from atap.planning.nbv import (REASON_NO_FEASIBLE_VIEW, PlanDecision, ViewPlanne
                                visited_views)
 from atap.planning.recon import ReconConfig, information_gain, integrate_tsdf, target_box, view_utility
 from atap.planning.termination import REASON_BUDGET, unverified_ratio
-from atap.planning.verification import depth_consistent, partition_affordance, verify_points
+from atap.planning.verification import depth_residual, partition_affordance, verify_points
 from atap.planning.visibility import build_occlusion_scene, visible_from_views
 
 #: Termination reasons of the baselines (besides "budget", "verified", "no_feasible_view").
 REASON_FIXED_VIEW = "fixed_view"
-REASON_GROUNDED = "affordance_grounded"
+REASON_UNOCCLUDED = "target_unoccluded"
 REASON_LOW_GAIN = "low_gain"
 
 #: GraspDecision.affordance_source values the baselines add to ATAP's "verified" / "best-hypothesis" / "none".
 SOURCE_IMAGINED = "imagined"                      # A^(k*) of the best hypothesis, no verification (no-active)
 SOURCE_VISIBLE_AFFORDANCE = "visible-affordance"  # observed points labelled affordance (fixed-view)
-SOURCE_GROUNDED = "grounded"                      # affordance grounded in the latest view (semantic-nbv)
+SOURCE_GROUNDED = "grounded"                      # affordance grounded on every observed point (semantic-nbv)
 SOURCE_VISIBLE_TARGET = "visible-target"          # fallback: nothing grounded, best grasp on the visible target
 
 
@@ -64,17 +64,18 @@ class GroundingConfig:
     label_tol: float = 0.01
     """An observed point takes the part label of its nearest registered-completion point only when
     that point is within this distance (m); farther points stay unlabelled (not explained by the model)."""
-    min_points: int = 10
-    """semantic-nbv: the affordance counts as grounded in a view when at least this many observed points
-    of that view are labelled affordance (≈ 1.6 cm² at the 4 mm cloud voxel)."""
+    max_target_occlusion: float = 0.2
+    """semantic-nbv stops once the target is unoccluded in the latest view: at most this share of the
+    completed target surface the camera faces (self-occlusion removed) lies behind an observed surface
+    (:func:`target_occlusion`)."""
     max_surface_points: int = 1500
     """semantic-nbv: the completion is subsampled (fixed stride) to at most this many points for scoring."""
 
     def __post_init__(self) -> None:
         if not self.label_tol > 0:
             raise ConfigError(f"GroundingConfig: label_tol must be > 0, got {self.label_tol!r}")
-        if not (isinstance(self.min_points, int) and self.min_points >= 1):
-            raise ConfigError(f"GroundingConfig: min_points must be an int >= 1, got {self.min_points!r}")
+        if not 0.0 <= self.max_target_occlusion <= 1.0:
+            raise ConfigError(f"GroundingConfig: max_target_occlusion must be in [0, 1], got {self.max_target_occlusion!r}")
         if not (isinstance(self.max_surface_points, int) and self.max_surface_points >= 10):
             raise ConfigError(f"GroundingConfig: max_surface_points must be an int >= 10, got {self.max_surface_points!r}")
 
@@ -264,18 +265,34 @@ class FixedViewPlanner:
                                     grasp_affordance=aff, method=self.method_id)
 
 
+def target_occlusion(surface: np.ndarray, hyp: Hypothesis | None, frame, cfg: PlannerConfig,
+                     margin: float = 0.02) -> float:
+    """Share of the target surface (N, 3) that ``frame``'s camera faces (in the frustum and not hidden
+    by the completion mesh itself) with an observed surface more than ``margin`` (m) in front of it:
+    what other objects hide. Pixels without valid depth are left out; 0 when none remains."""
+    if len(surface) == 0:
+        return 0.0
+    faces = visible_from_views(surface, np.asarray(frame.T_base_cam, float)[None], np.asarray(frame.K, float),
+                               tuple(frame.shape), build_occlusion_scene((), hyp), cfg.visibility_tol, cfg.near,
+                               cfg.far)[0]
+    res = depth_residual(surface[faces], frame)
+    res = res[np.isfinite(res)]
+    return float(np.mean(res > margin)) if len(res) else 0.0
+
+
 class SemanticNBVPlanner:
     """``semantic-nbv`` (APeG-like target-visibility NBV, the paper's "Semantic NBV" row).
 
-    Stop first: if the affordance is grounded in the latest view — :func:`ground_affordance` on the
-    observed target points that the latest frame sees (depth-consistent with it within ε_d) labels
-    ≥ ``min_points`` points — stop with "affordance_grounded" and grasp on those points (AffordGrasp
-    grounds the affordance "for grasp execution"); else stop at t ≥ T ("budget"), grasping on the
-    affordance grounded on all observed points, or, if none, the best grasp on the visible target.
+    Stop rule: the target is unoccluded in the latest view, i.e. :func:`target_occlusion` of the
+    best-supported completion P̂ ≤ ``max_target_occlusion`` ("target_unoccluded"), or t ≥ T
+    ("budget"). Like APeG it moves while the target is partly hidden and knows nothing of the
+    affordance while choosing views. At the stop, the affordance is grounded (:func:`ground_affordance`)
+    on all observed target points and the grasp is ranked on it (source "grounded"; none grounded:
+    the best grasp on the visible target, a recorded fallback).
     View objective (target, not affordance): q_sem(v) = |{p ∈ P̂ not yet observed : visible(p, v, B_t)}| / |P̂|,
-    P̂ = the best-supported registered completion (subsampled), "observed" = depth-consistent in an
-    acquired frame (ATAP's verification test), visible = ATAP's visibility (FoV + boxes B_t + the
-    completion's own mesh); v* = argmax_{V_t} q_sem(v) − w_c c_move(v) with ATAP's w_c and c_move.
+    "observed" = depth-consistent in an acquired frame (ATAP's verification test), visible = ATAP's
+    visibility (FoV + boxes B_t + the completion's own mesh); v* = argmax_{V_t} q_sem(v) − w_c c_move(v)
+    with ATAP's w_c and c_move.
     """
 
     method_id = "semantic-nbv"
@@ -296,34 +313,30 @@ class SemanticNBVPlanner:
         S, U, r_t, k, H = atap_partition(hypotheses, weights, frames, cfg)
         hyp = hypotheses[k] if hypotheses else None
         P = np.asarray(state.points, float)
-        in_latest = depth_consistent(P, frames[-1], cfg.eps_d)
-        lab_latest = ground_affordance(P[in_latest], hyp, gcfg.label_tol)
         lab_all = ground_affordance(P, hyp, gcfg.label_tol)
+        surf = np.asarray(hyp.points, float) if hyp is not None else np.zeros((0, 3))
+        if len(surf) > gcfg.max_surface_points:
+            surf = surf[:: int(np.ceil(len(surf) / gcfg.max_surface_points))]
+        last = frames[-1]
+        occlusion = target_occlusion(surf, hyp, last, cfg)
         timings["verification"] = time.perf_counter() - t0
         dec = BaselinePlanDecision(t=int(t), terminate=False, reason=None, r_t=r_t, H_t=H, k_star=k, S=S, U=U,
                                    timings=timings, method=self.method_id)
+        dec.message = f"target occlusion in the latest view {occlusion:.2f} (stop at ≤ {gcfg.max_target_occlusion:.2f})"
         if lab_all.any():
-            dec.grasp_affordance = (P[lab_all], SOURCE_VISIBLE_AFFORDANCE,
-                                    f"semantic-nbv: affordance not grounded in the latest view; {int(lab_all.sum())} "
-                                    "observed points labelled affordance over all views")
+            dec.grasp_affordance = (P[lab_all], SOURCE_GROUNDED,
+                                    f"semantic-nbv: {int(lab_all.sum())} observed points grounded as affordance")
         else:
             dec.grasp_affordance = (np.zeros((0, 3)), SOURCE_VISIBLE_TARGET,
                                     "fallback: affordance never grounded; best grasp on the visible target")
-        if int(lab_latest.sum()) >= gcfg.min_points:
-            dec.terminate, dec.reason = True, REASON_GROUNDED
-            dec.grasp_affordance = (P[in_latest][lab_latest], SOURCE_GROUNDED,
-                                    f"semantic-nbv: affordance grounded in view {len(frames) - 1} "
-                                    f"({int(lab_latest.sum())} points)")
+        if occlusion <= gcfg.max_target_occlusion:
+            dec.terminate, dec.reason = True, REASON_UNOCCLUDED
             return dec
         if stop_at_budget_or_sample_views(dec, t, target_centroid, frames, checker, cfg):
             return dec
         cands, feas = dec.candidates, dec.feasible
         t0 = time.perf_counter()
-        last = frames[-1]
         T_feas = cands[feas]
-        surf = np.asarray(hyp.points, float) if hyp is not None else np.zeros((0, 3))
-        if len(surf) > gcfg.max_surface_points:
-            surf = surf[:: int(np.ceil(len(surf) / gcfg.max_surface_points))]
         unseen = surf[~verify_points(surf, frames, cfg.eps_d)] if len(surf) else surf
         if len(unseen):
             vis = visible_from_views(unseen, T_feas, np.asarray(last.K, float), tuple(last.shape),
@@ -337,7 +350,7 @@ class SemanticNBVPlanner:
         j = int(np.argmax(total))
         timings["view_scoring"] = time.perf_counter() - t0
         dec.scores = {"q_sem": q_sem, "new_visible": n_new.astype(float), "c_move": c, "total": total,
-                      "candidate_index": feas}
+                      "candidate_index": feas, "target_occlusion": np.full(len(feas), occlusion)}
         dec.next_index, dec.next_view = int(feas[j]), cands[feas[j]].copy()
         return dec
 
@@ -402,6 +415,6 @@ class ReconNBVPlanner:
 __all__ = [
     "BaselinePlanDecision", "GroundingConfig", "RandomViewPlanner", "NoActivePlanner", "FixedViewPlanner",
     "SemanticNBVPlanner", "ReconNBVPlanner", "ground_affordance", "affordance_membership", "atap_partition",
-    "feasible_candidates", "as_baseline_decision", "check_plan_inputs", "REASON_FIXED_VIEW", "REASON_GROUNDED", "REASON_LOW_GAIN",
+    "feasible_candidates", "as_baseline_decision", "check_plan_inputs", "REASON_FIXED_VIEW", "REASON_UNOCCLUDED", "REASON_LOW_GAIN",
     "SOURCE_IMAGINED", "SOURCE_VISIBLE_AFFORDANCE", "SOURCE_GROUNDED", "SOURCE_VISIBLE_TARGET",
 ]

@@ -11,7 +11,7 @@ import numpy as np
 from atap.geometry.sampling import fibonacci_hemisphere
 from atap.geometry.transforms import look_at
 from atap.planning.config import PlannerConfig, PlanningInputError
-from atap.robot import ReachabilityChecker, ReachResult
+from atap.robot import ReachabilityChecker, ReachResult, check_camera_poses
 
 
 def effective_min_elevation(center: np.ndarray, cfg: PlannerConfig) -> float:
@@ -53,7 +53,7 @@ def feasible_views(candidates: np.ndarray, checker: ReachabilityChecker
     cands = np.asarray(candidates, float)
     if cands.ndim != 3 or cands.shape[1:] != (4, 4):
         raise PlanningInputError(f"candidates must be (M, 4, 4), got {cands.shape}")
-    results = [checker.check_camera_pose(T) for T in cands]
+    results = check_camera_poses(checker, cands)
     idx = np.array([i for i, r in enumerate(results) if r.ok], dtype=int)
     return idx, results
 

@@ -215,3 +215,30 @@ def set_object_pose(client, body: int, T_world_obj: np.ndarray) -> None:
     pos, quat = pos_quat_xyzw_from_T(np.asarray(T_world_obj, float) @ _T_obj_com(client, body))
     client.resetBasePositionAndOrientation(body, pos.tolist(), quat.tolist())
     client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+
+
+#: PyBullet limits: 16 child shapes per compound (createCollisionShapeArray), 128 links per body.
+_BOXES_PER_SHAPE, _LINKS_PER_BODY = 16, 128
+
+
+def spawn_voxel_obstacles(client, centres: np.ndarray, size: float) -> list[int]:
+    """Static bodies holding a cube of edge ``size`` (m) at every centre (N, 3); no visual shapes.
+
+    PyBullet caps a compound shape at 16 children and a body at 128 links, so the cubes are packed
+    16 per link shape and up to 2048 per body; the returned body ids together hold all N cubes."""
+    centres = np.asarray(centres, float).reshape(-1, 3)
+    half = [size / 2.0] * 3
+    shapes = [client.createCollisionShapeArray(shapeTypes=[client.GEOM_BOX] * len(chunk), halfExtents=[half] * len(chunk),
+                                               collisionFramePositions=chunk.tolist())
+              for chunk in np.array_split(centres, int(np.ceil(len(centres) / _BOXES_PER_SHAPE)))] if len(centres) else []
+    ids = []
+    for i in range(0, len(shapes), _LINKS_PER_BODY):
+        base, links = shapes[i], shapes[i + 1:i + _LINKS_PER_BODY]
+        n = len(links)
+        ids.append(client.createMultiBody(
+            baseMass=0.0, baseCollisionShapeIndex=base, linkMasses=[0.0] * n, linkCollisionShapeIndices=links,
+            linkVisualShapeIndices=[-1] * n, linkPositions=[[0.0, 0.0, 0.0]] * n,
+            linkOrientations=[[0.0, 0.0, 0.0, 1.0]] * n, linkInertialFramePositions=[[0.0, 0.0, 0.0]] * n,
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * n, linkParentIndices=[0] * n,
+            linkJointTypes=[client.JOINT_FIXED] * n, linkJointAxis=[[0.0, 0.0, 1.0]] * n))
+    return ids

@@ -104,35 +104,47 @@ class PandaKinematics:
             T[:, :, 1] = c1 * ci - c0 * si
         return T @ self.T_tail, axes, origins
 
-    def ik(self, T_base_hand: np.ndarray, seeds: np.ndarray, max_iters: int = 60, refine_iters: int = 100,
-           damping: float = 0.05, rot_weight: float = 0.3, max_step: float = 0.3) -> IKSolution:
-        """Damped least squares from every seed (S, 7) at once, projected onto the joint limits.
+    def ik(self, T_base_hand: np.ndarray, seeds: np.ndarray, **kw) -> IKSolution:
+        """IK of one hand pose (4, 4) from seeds (S, 7): :meth:`ik_batch` with P = 1, arrays (S, ...)."""
+        sol = self.ik_batch(np.asarray(T_base_hand, float)[None], np.atleast_2d(np.asarray(seeds, float))[None], **kw)
+        return IKSolution(q=sol.q[0], pos_err=sol.pos_err[0], ang_err=sol.ang_err[0], at_limit=sol.at_limit[0])
 
-        Phase 1 iterates all seeds until one converges (weighted error < 0.1 mm) or the best error
-        stagnates (< 3 % gain over 10 iterations); phase 2 keeps iterating, each on its own, the
-        seeds that are close (< 2 cm) but not converged (up to refine_iters, until each converges
-        or stagnates). rot_weight (m/rad) weighs orientation against position error.
+    def ik_batch(self, T_base_hand: np.ndarray, seeds: np.ndarray, max_iters: int = 60, refine_iters: int = 100,
+                 damping: float = 0.05, rot_weight: float = 0.3, max_step: float = 0.3) -> IKSolution:
+        """Damped least squares for P hand poses (P, 4, 4), each from its seeds (P, S, 7), all at once,
+        projected onto the joint limits. Returns an IKSolution with (P, S, ...) arrays.
+
+        Phase 1 iterates all seeds of a pose until one converges (weighted error < 0.1 mm) or the
+        pose's best error stagnates (< 3 % gain over 10 iterations); phase 2 keeps iterating, each on
+        its own, the seeds that are close (< 2 cm) but not converged (up to refine_iters, until each
+        converges or stagnates). rot_weight (m/rad) weighs orientation against position error. Every
+        pose is solved exactly as it would be alone (no state is shared between poses).
         """
-        q = np.clip(np.atleast_2d(np.asarray(seeds, float)), self.lower, self.upper)
-        q, err = self._iterate(q, T_base_hand, max_iters, 10, 0.97, False, damping, rot_weight, max_step)
+        T_base_hand = np.asarray(T_base_hand, float)
+        P, S = seeds.shape[:2]
+        q = np.clip(np.asarray(seeds, float).reshape(P * S, 7), self.lower, self.upper)
+        p_t = np.repeat(T_base_hand[:, :3, 3], S, axis=0)                      # (P S, 3)
+        R_t = np.repeat(T_base_hand[:, :3, :3], S, axis=0)                     # (P S, 3, 3)
+        q, err = self._iterate(q, p_t, R_t, S, max_iters, 10, 0.97, False, damping, rot_weight, max_step)
         near = (err >= 1e-4) & (err < 0.02)
         if near.any():
-            q[near], _ = self._iterate(q[near], T_base_hand, refine_iters, 10, 0.98, True, damping,
+            q[near], _ = self._iterate(q[near], p_t[near], R_t[near], 1, refine_iters, 10, 0.98, True, damping,
                                        rot_weight, max_step)
         T = self.fk(q)[0]
-        p_t, R_t = T_base_hand[:3, 3], T_base_hand[:3, :3]
         pos_err = np.linalg.norm(T[:, :3, 3] - p_t, axis=1)
-        cos = (np.einsum("sij,ij->s", T[:, :3, :3], R_t) - 1.0) / 2.0
+        cos = (np.einsum("sij,sij->s", T[:, :3, :3], R_t) - 1.0) / 2.0
         at_limit = np.any((q <= self.lower + 1e-6) | (q >= self.upper - 1e-6), axis=1)
-        return IKSolution(q=q, pos_err=pos_err, ang_err=np.arccos(np.clip(cos, -1.0, 1.0)), at_limit=at_limit)
+        return IKSolution(q=q.reshape(P, S, 7), pos_err=pos_err.reshape(P, S),
+                          ang_err=np.arccos(np.clip(cos, -1.0, 1.0)).reshape(P, S), at_limit=at_limit.reshape(P, S))
 
-    def _iterate(self, q: np.ndarray, T_base_hand: np.ndarray, iters: int, patience: int, min_ratio: float,
-                 per_seed: bool, damping: float, rot_weight: float, max_step: float
+    def _iterate(self, q: np.ndarray, p_t: np.ndarray, R_t: np.ndarray, group: int, iters: int, patience: int,
+                 min_ratio: float, per_seed: bool, damping: float, rot_weight: float, max_step: float
                  ) -> tuple[np.ndarray, np.ndarray]:
-        """DLS iterations on q (S, 7). A seed stops when converged or when its error (per_seed) /
-        the best error (not per_seed) fails to drop below min_ratio of its value ``patience``
-        iterations earlier; without per_seed all stop once one converges. Returns q, errors (S,)."""
-        p_t, R_t = T_base_hand[:3, 3], T_base_hand[:3, :3]
+        """DLS iterations on q (N, 7) toward positions p_t (N, 3) and rotations R_t (N, 3, 3); rows come
+        in consecutive groups of ``group`` seeds of one pose. A seed stops when converged or when its
+        error (per_seed) / its group's best error (not per_seed) fails to drop below min_ratio of its
+        value ``patience`` iterations earlier; without per_seed a whole group stops once one of its
+        seeds converges. Returns q, errors (N,)."""
         q = q.copy()
         history = []
         active = np.ones(len(q), bool)
@@ -140,12 +152,15 @@ class PandaKinematics:
             T, axes, origins = self.fk(q)
             e = np.concatenate([p_t - T[:, :3, 3], rot_weight * self._rot_error(T[:, :3, :3], R_t)], axis=1)
             err = np.linalg.norm(e, axis=1)
-            history.append(err if per_seed else np.full(len(q), err.min()))
+            best = np.repeat(err.reshape(-1, group).min(axis=1), group)
+            history.append(err if per_seed else best)
             stalled = history[-1] > min_ratio * history[-1 - patience] if it >= patience else np.zeros(len(q), bool)
             active &= (err >= 1e-4) & ~stalled
-            if it == iters or not active.any() or (not per_seed and err.min() < 1e-4):
+            if not per_seed:
+                active &= best >= 1e-4
+            if it == iters or not active.any():
                 break
-            J = np.concatenate([_cross(axes, T[:, None, :3, 3] - origins), rot_weight * axes], axis=2)  # (S, 7, 6)
+            J = np.concatenate([_cross(axes, T[:, None, :3, 3] - origins), rot_weight * axes], axis=2)  # (N, 7, 6)
             lam = damping * np.minimum(1.0, err / 0.05) + 1e-3   # less damping close to the goal
             eye6 = lam[:, None, None] ** 2 * _EYE6
             dq = self._dls_step(J, e, eye6)
@@ -163,8 +178,8 @@ class PandaKinematics:
 
     @staticmethod
     def _rot_error(R: np.ndarray, R_t: np.ndarray) -> np.ndarray:
-        """(S, 3) world-frame rotation error 0.5 Σ_k r_k × r*_k of R (S, 3, 3) toward R_t (3, 3)."""
-        return 0.5 * _cross(R.transpose(0, 2, 1), R_t.T[None]).sum(axis=1)
+        """(N, 3) world-frame rotation error 0.5 Σ_k r_k × r*_k of R (N, 3, 3) toward R_t (N, 3, 3)."""
+        return 0.5 * _cross(R.transpose(0, 2, 1), R_t.transpose(0, 2, 1)).sum(axis=1)
 
 
 @lru_cache(maxsize=1)

@@ -127,6 +127,7 @@ class World:
         self._models: dict[int, ObjectModel] = {}
         self._fixed: dict[int, bool] = {}
         self._shape_cache = bodies.ShapeCache()
+        self._occupancy: tuple[list[int], frozenset] = ([], frozenset())   # (bodies, Panda links they ignore)
         self.labels: dict[int, str] = {self.table_id: "table", self.robot_id: "robot"}
         """Body id -> category label of everything in the scene (the segmentation's vocabulary)."""
 
@@ -332,28 +333,44 @@ class World:
         Reasons: "workspace", "ik", "pose_error", "joint_limits", "collision" (see ReachResult).
         """
         T_base_hand = check_transform(T_base_hand, "T_base_hand")
+        return self.solve_hand_poses(T_base_hand[None], finger_width, T_check, check_collision, exclude,
+                                     pos_tol, ang_tol_deg)[0]
+
+    def solve_hand_poses(self, T_base_hands: np.ndarray, finger_width: float | None = None,
+                         T_check: np.ndarray | None = None, check_collision: bool = True,
+                         exclude=(), pos_tol: float | None = None, ang_tol_deg: float | None = None
+                         ) -> list[ReachResult]:
+        """:meth:`solve_hand_pose` for P hand poses (P, 4, 4) (rigid transforms, not re-validated), the
+        IK batched over all of them; one ReachResult per pose, in order."""
         T_check = np.eye(4) if T_check is None else T_check
-        if np.linalg.norm(T_base_hand[:3, 3] - _SHOULDER) > _MAX_REACH:
-            return ReachResult(False, "workspace")
-        T_goal = T_base_hand @ T_check
         pos_tol = self.cfg.cam_pos_tol if pos_tol is None else pos_tol
         ang_tol = np.deg2rad(self.cfg.cam_ang_tol_deg if ang_tol_deg is None else ang_tol_deg)
-        sol = self.panda.solve_ik(T_base_hand, self.ik_seeds(T_base_hand))
-        T_reached = self.panda.kin.fk(sol.q)[0] @ T_check                      # (S, 4, 4)
-        pos_err = np.linalg.norm(T_reached[:, :3, 3] - T_goal[:3, 3], axis=1)
-        cos = (np.einsum("sij,ij->s", T_reached[:, :3, :3], T_goal[:3, :3]) - 1.0) / 2.0
-        ang_err = np.arccos(np.clip(cos, -1.0, 1.0))
-        accurate = np.flatnonzero((pos_err <= pos_tol) & (ang_err <= ang_tol))
-        if len(accurate) == 0:
-            b = int(np.argmin(pos_err + 0.1 * ang_err))
-            reason = "joint_limits" if sol.at_limit[b] else ("pose_error" if pos_err[b] < 0.05 else "ik")
-            return ReachResult(False, reason, float(pos_err[b]), float(ang_err[b]))
-        if check_collision:
-            accurate = self._first_collision_free(sol.q, accurate, finger_width, exclude)
-            if accurate is None:
-                return ReachResult(False, "collision", float(pos_err.min()), float(ang_err.min()))
-        i = int(accurate[0])
-        return ReachResult(True, "ok", float(pos_err[i]), float(ang_err[i]), tuple(float(v) for v in sol.q[i]))
+        T_base_hands = np.asarray(T_base_hands, float).reshape(-1, 4, 4)
+        results: list[ReachResult] = [ReachResult(False, "workspace")] * len(T_base_hands)
+        todo = np.flatnonzero(np.linalg.norm(T_base_hands[:, :3, 3] - _SHOULDER, axis=1) <= _MAX_REACH)
+        if len(todo) == 0:
+            return results
+        sol = self.panda.kin.ik_batch(T_base_hands[todo], np.stack([self.ik_seeds(T) for T in T_base_hands[todo]]))
+        for j, p in enumerate(todo):
+            T_goal = T_base_hands[p] @ T_check
+            T_reached = self.panda.kin.fk(sol.q[j])[0] @ T_check                 # (S, 4, 4)
+            pos_err = np.linalg.norm(T_reached[:, :3, 3] - T_goal[:3, 3], axis=1)
+            cos = (np.einsum("sij,ij->s", T_reached[:, :3, :3], T_goal[:3, :3]) - 1.0) / 2.0
+            ang_err = np.arccos(np.clip(cos, -1.0, 1.0))
+            accurate = np.flatnonzero((pos_err <= pos_tol) & (ang_err <= ang_tol))
+            if len(accurate) == 0:
+                b = int(np.argmin(pos_err + 0.1 * ang_err))
+                reason = "joint_limits" if sol.at_limit[j, b] else ("pose_error" if pos_err[b] < 0.05 else "ik")
+                results[p] = ReachResult(False, reason, float(pos_err[b]), float(ang_err[b]))
+                continue
+            if check_collision:
+                accurate = self._first_collision_free(sol.q[j], accurate, finger_width, exclude)
+                if accurate is None:
+                    results[p] = ReachResult(False, "collision", float(pos_err.min()), float(ang_err.min()))
+                    continue
+            i = int(accurate[0])
+            results[p] = ReachResult(True, "ok", float(pos_err[i]), float(ang_err[i]), tuple(float(v) for v in sol.q[j, i]))
+        return results
 
     def _first_collision_free(self, qs: np.ndarray, candidates: np.ndarray, finger_width: float | None,
                               exclude) -> np.ndarray | None:
@@ -375,17 +392,37 @@ class World:
             self.panda.restore(saved)
         return None
 
+    def set_occupied_voxels(self, centres: np.ndarray, size: float, ignore_links=()) -> None:
+        """Replace the static occupancy obstacle with cubes of edge ``size`` (m) at centres (N, 3) (N = 0
+        removes it): known occupied space, e.g. a perception stack's voxelised point cloud. Arm
+        collision checks treat it like an object, except for the Panda links in ``ignore_links``
+        (a caller that checks the hand against the points itself passes the hand and finger links).
+        It has no visual shape, so it never shows in rendered images. PyBullet cannot free a collision
+        shape once a body has used it, so each call keeps about 30 kB per 1000 cubes."""
+        for body in self._occupancy[0]:
+            self.client.removeBody(body)
+        self._occupancy = (bodies.spawn_voxel_obstacles(self.client, centres, size),
+                           frozenset(int(k) for k in ignore_links))
+
     def _arm_in_collision(self, exclude=()) -> bool:
-        """True when an arm link is within arm_clearance of the table, an object or itself."""
+        """True when an arm link is within arm_clearance of the table, an object, the occupancy
+        obstacle (:meth:`set_occupied_voxels`) or itself."""
         margin = self.cfg.arm_clearance
         others = [self.table_id] + [b for b in self._models if b not in set(exclude)]
-        return bool(self.panda.contacts_with(others, margin) or self.panda.self_collisions(margin))
+        if self.panda.contacts_with(others, margin) or self.panda.self_collisions(margin):
+            return True
+        occupied, ignored = self._occupancy
+        return any(link not in ignored for link, _, _ in self.panda.contacts_with(occupied, margin))
 
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
         """Can the wrist camera reach T_base_cam (4, 4)? IK, accuracy (cam_pos_tol, cam_ang_tol_deg),
         joint limits and arm collisions; the joint state is left unchanged."""
-        T_base_cam = check_transform(T_base_cam, "T_base_cam")
-        return self.solve_hand_pose(T_base_cam @ invert(self.T_hand_cam), T_check=self.T_hand_cam)
+        return self.check_camera_poses(check_transform(T_base_cam, "T_base_cam")[None])[0]
+
+    def check_camera_poses(self, T_base_cams: np.ndarray) -> list[ReachResult]:
+        """:meth:`check_camera_pose` for (P, 4, 4) camera poses, IK batched; one ReachResult per pose."""
+        T = np.stack([check_transform(T, "T_base_cam") for T in np.asarray(T_base_cams, float).reshape(-1, 4, 4)])
+        return self.solve_hand_poses(T @ invert(self.T_hand_cam), T_check=self.T_hand_cam)
 
     def move_camera_to(self, T_base_cam: np.ndarray) -> ReachResult:
         """Check the camera pose and, if feasible, teleport the arm there (joint reset, arm motors
