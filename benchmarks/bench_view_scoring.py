@@ -120,7 +120,7 @@ def main() -> None:
           f"{1e3 * t_score:.2f} ms median, {1e3 * t_score_min:.2f} ms min of {args.repeat}")
     print(f"ray casting alone (same rays, prebuilt scenes): {1e3 * t_cast:.2f} ms median, "
           f"{1e3 * t_cast_min:.2f} ms min ({100 * t_cast / t_score:.0f}% of the step's median)")
-    print(f"ViewPlanner.plan timings (one call): " +
+    print("ViewPlanner.plan timings (one call): " +
           ", ".join(f"{k}={1e3 * v:.2f} ms" for k, v in dec.timings.items()))
     print(f"v* = candidate {j}: q_ver={np.round(scores['q_ver'][:, j], 3).tolist()}, "
           f"ΔH={scores['delta_H'][j]:.3f}, q̄={scores['q_bar'][j]:.3f}, c_move={scores['c_move'][j]:.3f}")

@@ -46,9 +46,8 @@ def render(target: tuple[np.ndarray, np.ndarray], T_base_cam: np.ndarray,
     for V, F in [target, *occluders]:
         ids.append(scene.add_triangles(o3d.core.Tensor(np.asarray(V, np.float32)),
                                        o3d.core.Tensor(np.asarray(F, np.uint32))))
-    table_id = -2
     if table:
-        table_id = scene.add_triangles(*[o3d.core.Tensor(a) for a in (
+        scene.add_triangles(*[o3d.core.Tensor(a) for a in (
             np.asarray(box_mesh([0.45, 0.0, table_z - 0.025], [0.8, 1.0, 0.05])[0], np.float32),
             np.asarray(box_mesh([0.45, 0.0, table_z - 0.025], [0.8, 1.0, 0.05])[1], np.uint32))])
     v, u = np.mgrid[0:height, 0:width]

@@ -13,7 +13,7 @@ import pytest
 
 from atap.episode.config import ATAPConfig
 from atap.errors import ConfigError
-from atap.episode.decisions import GraspDecision, NextView
+from atap.episode.decisions import NextView
 from atap.episode.methods import METHODS, build_method, describe_method, effective_config
 from atap.episode.oracle import gt_visible_from
 from atap.episode.session import AnyPose
@@ -306,3 +306,17 @@ def test_every_method_runs_an_episode(scenes, method, task):
 @pytest.mark.parametrize("method", list(METHODS))
 def test_every_method_runs_an_episode_per_task(scenes, method, task):
     _run(scenes, method, task)
+
+
+@pytest.mark.parametrize("overrides", [[], ["recon.min_gain=7", "planner.T=3", "single_view.n_seeds=64"]])
+def test_config_hashes_differ_exactly_where_effective_configs_differ(overrides):
+    """Results rows key on the effective config's hash: two methods share a hash only when they run
+    the same effective config (e.g. random-nbv and atap differ by view policy, keyed by method id)."""
+    cfg = ATAPConfig().with_overrides(overrides)
+    eff = {m: effective_config(m, cfg) for m in METHODS}
+    for a in METHODS:
+        for b in METHODS:
+            same = eff[a].to_dict() == eff[b].to_dict()
+            assert (eff[a].hash() == eff[b].hash()) == same, (a, b)
+    assert len({e.hash() for e in eff.values()}) >= 4       # full, T = 0, K = 1, observed-grasp (+ tuned sections)
+    assert eff["fixed-view"].to_dict()["planner"]["T"] == 0 != eff["atap"].to_dict()["planner"]["T"]

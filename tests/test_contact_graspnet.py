@@ -19,7 +19,7 @@ from atap.grasping import contact_graspnet as cgn_mod
 from atap.grasping.contact_graspnet import (T_CGN_GRASP, ContactGraspNetConfig, ContactGraspNetGenerator,
                                             grasp_from_cgn)
 from atap.grasping.gripper import hand_min_height
-from atap.grasping.types import GRASP_GENERATORS, make_grasp_generator
+from atap.grasping.registry import GRASP_GENERATORS, make_grasp_generator
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

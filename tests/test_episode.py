@@ -10,7 +10,8 @@ from atap.episode.config import ATAPConfig
 from atap.episode.decisions import GraspDecision, NextView
 from atap.episode.recording import plan_from_recording, record_episode
 from atap.episode.session import ATAP
-from atap.episode.sim_episode import SimRobot, run_episode
+from atap.episode.robots import SimRobot
+from atap.episode.sim_episode import run_episode
 from atap.errors import AtapError, ConfigError, InvalidObservationError, UnknownInstructionError
 from atap.sim.scenes import sample_scene
 

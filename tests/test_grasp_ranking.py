@@ -119,17 +119,17 @@ def test_feasible_fn_skips_infeasible_top(mug_grasps):
     top, second = ranked[0].candidate, ranked[1].candidate
     calls = []
 
-    def feasible(T):
-        calls.append(T)
-        return not np.array_equal(T, top.T_base_grasp)
+    def feasible(c):
+        calls.append(c)
+        return c is not top
 
     got, info = rank_grasps_with_info(out, A, RankingConfig(top_k=1), feasible)
     assert len(got) == 1 and got[0].candidate is second
     assert got[0].terms["rank_by_Q"] == 1 and got[0].terms["feasibility_checked"] is True
     assert len(calls) == 2 and info["n_infeasible"] == 1    # lazy: stops after the first feasible one
 
-    def reach(T):
-        return ReachResult(ok=False, reason="ik") if np.array_equal(T, top.T_base_grasp) else ReachResult(ok=True)
+    def reach(c):
+        return ReachResult(ok=False, reason="ik") if c is top else ReachResult(ok=True)
 
     got, info = rank_grasps_with_info(out, A, RankingConfig(max_feasibility_checks=3), reach)
     assert got[0].candidate is second and len(got) == 2

@@ -11,14 +11,8 @@ from atap.geometry.camera import intrinsics_from_fov
 from atap.geometry.raycast import RayScene, box_mesh
 from atap.geometry.transforms import look_at
 from atap.observation import Observation, SimExtras
-from atap.perception.masks import (
-    GeometricSegmenter,
-    MaskProvider,
-    SimSegmentationMasks,
-    cluster_extents,
-    make_mask_provider,
-    size_plausibility,
-)
+from atap.perception.masks import GeometricSegmenter, MaskProvider, SimSegmentationMasks, make_mask_provider
+from atap.perception.size_prior import cluster_extents, size_plausibility
 from atap.perception.types import TaskSpec
 
 MUG = TaskSpec("mug", "handle", "mug-pour")

@@ -392,3 +392,19 @@ def test_r_t_scope_is_validated():
     from atap.errors import ConfigError
     with pytest.raises(ConfigError, match="r_t_scope"):
         PlannerConfig(r_t_scope="visible").validate()
+
+
+def test_stop_on_verified_false_reports_verification_and_keeps_planning(world):
+    """Grasp-aware verification needs the planner to say "verified" without stopping; the budget T
+    still stops it."""
+    h0 = world["h"][0]
+    cfg = PlannerConfig(tau_r=1.01, tau_H=10.0, T=3)         # the verification condition always holds
+    args = ([h0], np.array([1.0]), [world["f0"]], world["boxes"], CENTROID, AllReachable())
+    stop = ViewPlanner(cfg).plan(*args, t=0)
+    assert stop.terminate and stop.reason == "verified" and stop.verified
+    go = ViewPlanner(cfg).plan(*args, t=0, stop_on_verified=False)
+    assert not go.terminate and go.verified and go.next_view is not None
+    last = ViewPlanner(cfg).plan(*args, t=3, stop_on_verified=False)
+    assert last.terminate and last.reason == "verified"
+    plain = ViewPlanner(PlannerConfig()).plan(*args, t=0, stop_on_verified=False)
+    assert not plain.verified and not plain.terminate                   # r_t = 1 at t = 0: not verified

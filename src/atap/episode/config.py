@@ -72,9 +72,18 @@ class ATAPConfig:
     imagination in the grasp (grasp_completion_radius > 0)."""
     hypothesis_grasp_beta: float = 0.5
     """β: weight of the spread of q_k over the hypotheses subtracted from their weighted mean in q_H."""
+    grasp_aware_verification: bool = False
+    """Grasp-aware verification (``atap.episode.grasp_aware``, method ``atap-grasp-aware``): each step
+    proposes grasps on A_ver; the loop stops on "verified" only once one of the top on-affordance
+    candidates has every contact observed, and the views gain ``grasp_aware_weight`` × the share of
+    the unobserved contacts they would see."""
+    grasp_aware_weight: float = 0.5
+    """Weight of the contact-visibility term added to the NBV score with grasp-aware verification."""
+    grasp_aware_top: int = 5
+    """How many of the best on-affordance candidates (by quality) grasp-aware verification looks at."""
     feasibility: str = "perceived"
-    """Robot model of the benchmark's non-oracle methods: "perceived" (Panda IK from the URDF plus hand /
-    approach-sweep collisions with the observed points and occluder boxes:
+    """Robot model of the benchmark's non-oracle methods: "perceived" (Panda IK from the URDF, hand /
+    approach-sweep collisions with the observed points and the arm links against them voxelised:
     ``atap.episode.robots.PerceivedSceneChecker``) or "gt" (the simulator's true bodies; what the
     oracle bounds use)."""
     scene_crop: float = 0.35
@@ -91,7 +100,10 @@ class ATAPConfig:
             raise ConfigError(f"ATAPConfig.feasibility={self.feasibility!r}: choose 'perceived' or 'gt'")
         if not 0.0 <= self.hypothesis_grasp_weight <= 1.0:
             raise ConfigError(f"ATAPConfig.hypothesis_grasp_weight={self.hypothesis_grasp_weight!r}: must be in [0, 1]")
-        for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop", "hypothesis_grasp_beta"):
+        if not (isinstance(self.grasp_aware_top, int) and self.grasp_aware_top >= 1):
+            raise ConfigError(f"ATAPConfig.grasp_aware_top={self.grasp_aware_top!r}: must be an int >= 1")
+        for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop", "hypothesis_grasp_beta",
+                     "grasp_aware_weight"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")

@@ -99,6 +99,13 @@ def _observed_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
     return ATAP(effective_config("atap-observed-grasp", config), robot=robot)
 
 
+def _grasp_aware(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Variant "grasp-aware verification": ATAP, but the loop stops on "verified" only once a top
+    on-affordance grasp has every contact observed, and views also score the unobserved contacts of
+    those grasps (``grasp_aware_verification=True``, :mod:`atap.episode.grasp_aware`)."""
+    return ATAP(effective_config("atap-grasp-aware", config), robot=robot)
+
+
 def _gt_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
     """Bound "gt-grasp" (EXPLICITLY ORACLE, reads simulator GT): no perception and no views; executes
     the best GT-planned on-affordance grasp of the scene (``atap.sim.scenes.gt_affordance_grasps``,
@@ -116,6 +123,7 @@ METHODS: dict[str, Callable] = {
     "random-nbv": _random,
     "oracle-nbv": _oracle,
     "atap-observed-grasp": _observed_grasp,
+    "atap-grasp-aware": _grasp_aware,
     "gt-grasp": _gt_grasp,
 }  #: method id -> builder(config, robot, world, scene) -> ATAP
 
@@ -147,6 +155,8 @@ def effective_config(method: str, config: ATAPConfig) -> ATAPConfig:
         return _with_T(config, 0)
     if method == "atap-observed-grasp":
         return config.replace(grasp_completion_radius=0.0, hypothesis_grasp_weight=0.0)
+    if method == "atap-grasp-aware":
+        return config.replace(grasp_aware_verification=True)
     if method == "atap-single-hyp":
         return config.replace(perception=replace(config.perception,
                                                  registration=replace(config.perception.registration, K=1)))
@@ -177,14 +187,14 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
     for non-oracle methods when ``config.feasibility == "perceived"`` (default), else the sim Panda
     with its true bodies (always for the oracle bounds). Non-oracle builders get ground-truth guards
     (:mod:`atap.episode.gt_guard`) in place of ``world`` and ``scene``."""
-    from atap.episode.sim_episode import SimRobot
+    from atap.episode.robots import SimRobot
 
     from atap.episode.gt_guard import guarded
 
     _check(method)
     if config.feasibility == "perceived" and method not in ORACLE_METHODS:
         robot = perceived_checker()
-    else:       # the GT checker: an oracle bound's, or a non-oracle method's named option feasibility="sim"
+    else:       # the GT checker: an oracle bound's, or a non-oracle method's named option feasibility="gt"
         robot = SimRobot(world, grasp_exclude=(scene.target_id,) if scene is not None else ())
     if method not in ORACLE_METHODS and world is not None:
         world, scene = guarded(world, scene, method)

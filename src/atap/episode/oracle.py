@@ -18,12 +18,10 @@ target's current pose (source "oracle-gt").
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from atap.episode.config import OracleConfig
-from atap.errors import ConfigError
 from atap.geometry.raycast import RayScene
 from atap.geometry.transforms import apply
 from atap.planning.baselines import BaselinePlanDecision, check_plan_inputs, atap_partition, stop_at_budget_or_sample_views

@@ -1,10 +1,47 @@
-"""Robot models for sessions that run without the simulated scene (recordings, real robots)."""
+"""Robot models the sessions check reachability with: the simulated Panda with its true bodies
+(:class:`SimRobot`, the oracle bounds' and ``feasibility="gt"``), and checkers that know only the
+robot and what was perceived (recordings, real robots, every non-oracle benchmark method)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from atap.robot import ReachResult
+from atap.geometry.transforms import invert
+from atap.grasping.gripper import PANDA_HAND, points_in_gripper
+from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP, ReachResult
+from atap.sim.grasp_exec import check_grasp_motion
+from atap.sim.panda import FINGER_LINKS, HAND_LINK
+from atap.sim.world import World, WorldConfig
+
+
+class SimRobot:
+    """The simulated Panda as the planner's ReachabilityChecker and GraspChecker."""
+
+    name = "sim-panda"
+
+    def __init__(self, world, grasp_exclude: tuple[int, ...] = ()):
+        """grasp_exclude: bodies the open hand may touch at the grasp pose (the object being grasped;
+        a real stack would likewise drop the target's own points from its collision model)."""
+        self.world = world
+        self.grasp_exclude = tuple(grasp_exclude)
+
+    def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
+        return self.world.check_camera_pose(T_base_cam)
+
+    def check_camera_poses(self, T_base_cams: np.ndarray) -> list[ReachResult]:
+        return self.world.check_camera_poses(T_base_cams)
+
+    def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
+        """IK + collision at the grasp (fingers open to width + 1 cm), then the same pre-grasp,
+    approach-path and lift-path IK that execution needs (``check_grasp_motion``)."""
+        T_hand = T_base_grasp @ invert(T_HAND_GRASP)
+        opening = min(width + 0.01, PANDA_MAX_OPENING)
+        res = self.world.solve_hand_pose(T_hand, finger_width=opening, exclude=self.grasp_exclude,
+                                         pos_tol=0.005, ang_tol_deg=3.0)
+        if not res.ok:
+            return res
+        return check_grasp_motion(self.world, T_base_grasp, width)
+
 
 
 class PandaKinematicChecker:
@@ -16,8 +53,6 @@ class PandaKinematicChecker:
     name = "panda-kinematic"
 
     def __init__(self):
-        from atap.episode.sim_episode import SimRobot
-        from atap.sim.world import World, WorldConfig
 
         self._world = World(WorldConfig())
         self._world.move_to_initial_view()
@@ -102,8 +137,6 @@ class PerceivedSceneChecker:
         points below 5 mm (the kinematic world has the table) and the robot's own base (self-filter:
         points inside :meth:`PandaKinematicChecker.base_envelope`, which the wrist camera sees when it
         looks back). boxes (B_t) are accepted, not used."""
-        from atap.sim.panda import FINGER_LINKS, HAND_LINK
-
         S = np.asarray(scene_points, float).reshape(-1, 3)
         radius, top = self.base_envelope
         on_robot = (np.linalg.norm(S[:, :2], axis=1) <= radius) & (S[:, 2] <= top)
@@ -117,8 +150,6 @@ class PerceivedSceneChecker:
     def _wrist_hits(self, T_base_grasp: np.ndarray, points: np.ndarray, approach_clearance: float) -> bool:
         """Any point (M, 3) in the wrist box: ``wrist_extent`` (x, y, z) behind the palm, swept over the
         pre-grasp travel (the flange and the last links, which the hand boxes do not cover)."""
-        from atap.grasping.gripper import PANDA_HAND
-
         if len(points) == 0:
             return False
         loc = (points - T_base_grasp[:3, 3]) @ T_base_grasp[:3, :3]
@@ -128,9 +159,6 @@ class PerceivedSceneChecker:
                            & (loc[:, 2] >= -back - approach_clearance - wz)))
 
     def _hand_hits(self, T_base_grasp: np.ndarray, width: float, approach_clearance: float) -> bool:
-        from atap.grasping.gripper import points_in_gripper
-        from atap.robot import PANDA_MAX_OPENING
-
         opening = min(width + self.open_margin, PANDA_MAX_OPENING)
         if self._wrist_hits(T_base_grasp, np.concatenate([self._obstacles, self._target]), approach_clearance):
             return True
@@ -151,9 +179,6 @@ class PerceivedSceneChecker:
     def check_camera_poses(self, T_base_cams: np.ndarray) -> list[ReachResult]:
         """Kinematic check of each camera pose (P, 4, 4), batched; then the fully open hand at a
         kinematically reachable pose must hold no perceived point."""
-        from atap.geometry.transforms import invert
-        from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
-
         results = self.kinematic.check_camera_poses(T_base_cams)
         T_cam_grasp = invert(self.kinematic.T_hand_cam) @ T_HAND_GRASP
         for i, res in enumerate(results):

@@ -20,13 +20,14 @@ from scipy.spatial import cKDTree
 
 from atap.episode.config import ATAPConfig
 from atap.episode.decisions import GraspDecision, NextView
+from atap.episode.grasp_aware import add_grasp_view_term, grasp_support
 from atap.errors import AtapError, EmptyMaskError, PerceptionError
 from atap.geometry.camera import backproject
 from atap.geometry.sampling import voxel_downsample
 from atap.geometry.transforms import apply
 from atap.grasping.hypotheses import hypothesis_grasp_quality
 from atap.grasping.ranking import rank_grasps_with_info
-from atap.grasping.types import make_grasp_generator
+from atap.grasping.registry import make_grasp_generator
 from atap.observation import Observation
 from atap.perception.masks import make_mask_provider
 from atap.perception.pipeline import PerceptionPipeline
@@ -162,6 +163,9 @@ class Session:
         # Hook for baseline policies that need the perception state (target cloud for recon-nbv's box,
         # observed points for fixed-view / semantic-nbv grounding): they declare ``wants_state = True``.
         extra = {"state": state} if getattr(self.view_policy, "wants_state", False) else {}
+        grasp_aware = self.config.grasp_aware_verification and isinstance(self.view_policy, ViewPlanner)
+        if grasp_aware:
+            extra["stop_on_verified"] = False
         plan = self.view_policy.plan(state.hypotheses, state.weights, self.frames, state.boxes,
                                      state.points.mean(axis=0), self.robot, self.t, **extra)
         self.last_plan = plan
@@ -170,6 +174,8 @@ class Session:
         rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=hyps, H_t=float(plan.H_t),
                          r_t=float(plan.r_t), decision="", n_candidates=plan.n_candidates,
                          n_feasible=plan.n_feasible, timings=timings, notes=notes)
+        if grasp_aware:
+            self._grasp_aware(plan, rec)
         if not plan.terminate:
             self.last_view_plan = plan
             scores = plan.chosen_scores()
@@ -201,6 +207,36 @@ class Session:
         return decision
 
     # ------------------------------------------------------------------ grasping
+    def _grasp_aware(self, plan, rec: StepRecord) -> None:
+        """Grasp-aware verification (:mod:`atap.episode.grasp_aware`): stop on "verified" only when a top
+        on-affordance grasp has every contact observed; otherwise score views by its unseen contacts."""
+        if plan.terminate:
+            return
+        t0 = time.perf_counter()
+        probe = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=[], H_t=0.0, r_t=0.0, decision="")
+        A_ver, _ = self._affordance_for_grasp(plan, probe)
+        try:
+            cands = self._propose_grasps(plan, A_ver, probe)
+        except PerceptionError as e:
+            cands = []
+            rec.notes.append(f"grasp-aware: no grasp proposals ({e}); views scored without the grasp term")
+        cfg = self.config
+        sup = grasp_support(cands, A_ver, cfg.ranking.affordance_gate, cfg.grasp_aware_top, self.frames,
+                            cfg.planner.eps_d)
+        rec.timings["grasp_aware"] = time.perf_counter() - t0
+        if plan.verified and (sup.supported or sup.n_on_affordance == 0):
+            plan.terminate, plan.reason = True, "verified"
+            rec.notes.append(f"grasp-aware stop: affordance verified and {'a top on-affordance grasp has every contact observed' if sup.supported else 'no on-affordance grasp to support'}")
+            return
+        if len(sup.contacts):
+            add_grasp_view_term(plan, sup.contacts, self.state.hypotheses[plan.k_star], self.state.boxes,
+                                self.frames[-1], cfg.planner, cfg.grasp_aware_weight)
+        state = ("one has every contact observed" if sup.supported else
+                 "none has every contact observed (affordance verified: kept looking)" if plan.verified else
+                 "none has every contact observed")
+        rec.notes.append(f"grasp-aware: {sup.n_on_affordance} top on-affordance grasps, {state}; "
+                         f"{len(sup.contacts)} unobserved contacts scored in the views")
+
     def scene_points(self) -> np.ndarray:
         """(M, 3) observed non-target points (clutter + table) near the target, for grasp collisions.
         Computed once per perception state (the feasibility model and the grasp generator share it)."""
@@ -306,8 +342,7 @@ class Session:
         rec.timings["grasp_generation"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         check = getattr(self.robot, "check_grasp_pose", None)
-        widths = {id(c.T_base_grasp): c.width for c in cands}
-        feasible_fn = (lambda T: check(T, widths[id(T)])) if check else None
+        feasible_fn = (lambda c: check(c.T_base_grasp, c.width)) if check else None
         cfg = replace(self.config.ranking, top_k=1,
                       max_feasibility_checks=self.config.ranking.max_feasibility_checks or 80)
         ranked, info = rank_grasps_with_info(cands, A_ver, cfg, feasible_fn=feasible_fn)

@@ -14,9 +14,7 @@ from scipy.spatial import cKDTree
 
 from atap.episode.decisions import GraspDecision, NextView
 from atap.errors import AtapError, GroundTruthAccessError
-from atap.geometry.transforms import invert
-from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP, ReachResult
-from atap.sim.grasp_exec import check_grasp_motion, execute_grasp
+from atap.sim.grasp_exec import execute_grasp
 from atap.sim.gt_visibility import affordance_visibility
 
 FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
@@ -24,36 +22,6 @@ AFFORDANCE_TOL = 0.02   #: loose: predicted affordance centroid or median point 
 STRICT_AFFORDANCE_TOL = 0.01   #: strict: a predicted affordance point within this of the GT part is correct (m)
 STRICT_AFFORDANCE_SHARE = 0.5  #: strict: the prediction is correct when more than this share of its points are
 GRASP_ON_AFF_TOL = 0.015  #: grasp centre within this of the GT affordance = functional selection (m)
-
-
-class SimRobot:
-    """The simulated Panda as the planner's ReachabilityChecker and GraspChecker."""
-
-    name = "sim-panda"
-
-    def __init__(self, world, pregrasp_offset: float = 0.10, grasp_exclude: tuple[int, ...] = ()):
-        """grasp_exclude: bodies the open hand may touch at the grasp pose (the object being grasped;
-        a real stack would likewise drop the target's own points from its collision model)."""
-        self.world = world
-        self.pregrasp_offset = pregrasp_offset
-        self.grasp_exclude = tuple(grasp_exclude)
-
-    def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
-        return self.world.check_camera_pose(T_base_cam)
-
-    def check_camera_poses(self, T_base_cams: np.ndarray) -> list[ReachResult]:
-        return self.world.check_camera_poses(T_base_cams)
-
-    def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
-        """IK + collision at the grasp (fingers open to width + 1 cm), then the same pre-grasp,
-    approach-path and lift-path IK that execution needs (``check_grasp_motion``)."""
-        T_hand = T_base_grasp @ invert(T_HAND_GRASP)
-        opening = min(width + 0.01, PANDA_MAX_OPENING)
-        res = self.world.solve_hand_pose(T_hand, finger_width=opening, exclude=self.grasp_exclude,
-                                         pos_tol=0.005, ang_tol_deg=3.0)
-        if not res.ok:
-            return res
-        return check_grasp_motion(self.world, T_base_grasp, width)
 
 
 @dataclass

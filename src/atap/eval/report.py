@@ -32,35 +32,18 @@ import statistics
 from collections import Counter, defaultdict
 from pathlib import Path
 
+from atap.eval.paper import PAPER_TABLE_I, PAPER_TABLE_II
 from atap.eval.results import RESULTS_FILE, read_results, read_runs
 
 Z95 = 1.959963984540054
 TASK_ORDER = ("mug-pour", "knife-cut", "scissors-cut")
 METHOD_ORDER = ("fixed-view", "recon-nbv", "semantic-nbv", "atap-no-active", "atap-single-hyp", "atap",
-                "atap-observed-grasp", "oracle-nbv", "gt-grasp", "random-nbv")
+                "atap-observed-grasp", "atap-grasp-aware", "oracle-nbv", "gt-grasp", "random-nbv")
 FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
 STAGE_LABELS = {"target_localisation": "target localisation", "affordance_prediction": "affordance prediction",
                 "grasp_selection": "grasp selection", "grasp_execution": "grasp execution"}
 BINS = ("low", "moderate", "high")
-ABLATION_METHODS = ("atap", "atap-single-hyp", "atap-no-active", "atap-observed-grasp")
-
-#: The paper's Table I (ManiSkill3, 100 scenes per task): method id -> task -> (GS, FGS, Steps).
-PAPER_TABLE_I = {
-    "fixed-view": ("AffordGrasp", {"mug-pour": (28, 27, 0), "knife-cut": (36, 21, 0), "scissors-cut": (29, 19, 0),
-                                   "average": (31.0, 22.3, 0)}),
-    "recon-nbv": ("Recon. NBV", {"mug-pour": (53, 53, 4.31), "knife-cut": (65, 59, 4.10),
-                                 "scissors-cut": (55, 50, 3.19), "average": (57.7, 54.0, 3.87)}),
-    "semantic-nbv": ("Semantic NBV", {"mug-pour": (34, 33, 0.49), "knife-cut": (73, 48, 0.37),
-                                      "scissors-cut": (45, 39, 0.32), "average": (50.7, 40.0, 0.39)}),
-    "atap-no-active": ("w/o Active Perception", {"mug-pour": (45, 42, 0), "knife-cut": (67, 56, 0),
-                                                 "scissors-cut": (34, 27, 0), "average": (48.7, 41.7, 0)}),
-    "atap-single-hyp": ("w/o Multi-hypothesis", {"mug-pour": (66, 63, 2.94), "knife-cut": (60, 56, 0.85),
-                                                 "scissors-cut": (60, 60, 2.04), "average": (62.0, 59.7, 1.94)}),
-    "atap": ("ATAP", {"mug-pour": (80, 68, 2.43), "knife-cut": (69, 65, 0.63), "scissors-cut": (69, 66, 1.90),
-                      "average": (72.7, 66.3, 1.65)}),
-}
-#: The paper's Table II (85 high-occlusion scenes): method id -> (FGS %, Steps).
-PAPER_TABLE_II = {"atap-single-hyp": (48.24, 3.14), "atap": (56.47, 2.51)}
+ABLATION_METHODS = ("atap", "atap-single-hyp", "atap-no-active", "atap-observed-grasp", "atap-grasp-aware")
 
 RULES = ("Counting: rows whose scene could not be built are excluded (listed as scene errors); episodes that "
          "raised or lost their worker after retries count as failures (GS = FGS = 0) and are included in n and "

@@ -98,9 +98,6 @@ class ResultsFile:
     duplicates: int = 0
     """Complete rows whose key was already seen (should be 0; reported, not used)."""
 
-    def ok_keys(self) -> set[str]:
-        return {k for k, r in self.rows.items() if r.get("status") == "ok"}
-
     def error_keys(self) -> set[str]:
         return {k for k, r in self.rows.items() if r.get("status") != "ok"}
 

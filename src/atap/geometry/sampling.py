@@ -5,15 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 
-def fibonacci_sphere(n: int) -> np.ndarray:
-    """(n, 3) unit vectors spread evenly over the sphere (golden-angle spiral), z from +1 to -1."""
-    i = np.arange(n) + 0.5
-    z = 1.0 - 2.0 * i / n
-    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
-    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
-
-
 def fibonacci_hemisphere(n: int, min_elevation_rad: float = 0.0) -> np.ndarray:
     """(n, 3) unit vectors spread evenly over the cap with elevation >= min_elevation_rad (z up)."""
     zmin = np.sin(min_elevation_rad)

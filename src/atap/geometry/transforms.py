@@ -31,11 +31,6 @@ def apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
-def apply_rotation(T: np.ndarray, vectors: np.ndarray) -> np.ndarray:
-    """Rotate (N, 3) direction vectors by the rotation part of T."""
-    return np.asarray(vectors, dtype=float).reshape(-1, 3) @ T[:3, :3].T
-
-
 def similarity(R: np.ndarray, t: np.ndarray, scale: float) -> np.ndarray:
     """(4, 4) similarity transform p -> R (scale p) + t (Eq. 2 of the paper: T_reg(alpha p))."""
     return make_T(R * scale, t)

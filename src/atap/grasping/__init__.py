@@ -1,4 +1,4 @@
-"""Grasping: grasp generators (antipodal default) and task-oriented ranking Q(g) (paper Sec. IV.D).
+"""Grasping: grasp generators (single-view default) and task-oriented ranking Q(g) (paper Sec. IV.D).
 
 Never imports :mod:`atap.sim`: generators see only base-frame point clouds.
 """
@@ -9,7 +9,8 @@ from atap.grasping.config import AntipodalConfig, RankingConfig
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_min_height, points_in_gripper
 from atap.grasping.ranking import (RankedGrasp, d_cen, d_near, grasp_score_Q, phi_cen, phi_near, rank_grasps,
                                    rank_grasps_with_info)
-from atap.grasping.types import GRASP_GENERATORS, GraspCandidate, GraspGenerator, make_grasp_generator
+from atap.grasping.registry import GRASP_GENERATORS, make_grasp_generator
+from atap.grasping.types import GraspCandidate, GraspGenerator
 
 __all__ = [
     "AntipodalConfig", "AntipodalGraspGenerator", "GRASP_GENERATORS", "GraspCandidate", "GraspGenerator",

@@ -36,16 +36,12 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
-from atap.errors import ConfigError, InvalidObservationError, PerceptionError
+from atap.errors import ConfigError, PerceptionError
 from atap.geometry.sampling import voxel_downsample
 from atap.grasping.config import AntipodalConfig
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_min_height
+from atap.grasping.points import as_points, unit
 from atap.grasping.types import GraspCandidate
-
-
-def _unit(v: np.ndarray, eps: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.maximum(n, eps), n[..., 0]
 
 
 def orient_normals(points: np.ndarray, normals: np.ndarray, camera_positions: np.ndarray | None = None,
@@ -103,7 +99,7 @@ def estimate_normals(points: np.ndarray, radius: float | tuple[float, ...], max_
             better = var < best_var
             best_var[better] = var[better]
             n[better] = v[better, :, 0]
-    n, norm = _unit(n)
+    n, norm = unit(n)
     n[~(norm > 0.5)] = 0.0
     return orient_normals(P, n, camera_positions, view_ids)
 
@@ -156,7 +152,7 @@ def find_opposite_points(points: np.ndarray, normals: np.ndarray, contact_idx: n
 
 def friction_cone_cosines(p1: np.ndarray, p2: np.ndarray, n1: np.ndarray, n2: np.ndarray) -> np.ndarray:
     """min(|cos α1|, |cos α2|) (K,): α_i = angle between the contact line p2 - p1 and normal n_i."""
-    d, _ = _unit(np.asarray(p2, float) - np.asarray(p1, float))
+    d, _ = unit(np.asarray(p2, float) - np.asarray(p1, float))
     c1 = np.abs(np.einsum("ij,ij->i", d, n1))
     c2 = np.abs(np.einsum("ij,ij->i", d, n2))
     return np.minimum(c1, c2)
@@ -189,11 +185,11 @@ def base_approach_directions(y: np.ndarray, preferred: np.ndarray) -> np.ndarray
     y = np.asarray(y, float)
     pref = np.broadcast_to(np.asarray(preferred, float), y.shape)
     z0 = pref - np.einsum("ij,ij->i", pref, y)[:, None] * y
-    z0, nz = _unit(z0)
+    z0, nz = unit(z0)
     bad = nz < 0.2
     if np.any(bad):
         e = np.eye(3)[np.argmin(np.abs(y[bad]), axis=1)]
-        alt, _ = _unit(e - np.einsum("ij,ij->i", e, y[bad])[:, None] * y[bad])
+        alt, _ = unit(e - np.einsum("ij,ij->i", e, y[bad])[:, None] * y[bad])
         z0[bad] = alt
     return z0
 
@@ -208,14 +204,6 @@ def grasp_frames(origins: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarra
     T[:, :3, 3] = origins
     T[:, 3, 3] = 1.0
     return T
-
-
-def _finite_points(a, name: str) -> np.ndarray:
-    P = np.asarray(a, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise InvalidObservationError(f"{name} must be an (N, 3) array of base-frame points (m), got shape "
-                                      f"{P.shape}; reshape with .reshape(-1, 3)")
-    return P
 
 
 class AntipodalGraspGenerator:
@@ -281,12 +269,12 @@ class AntipodalGraspGenerator:
         t0 = time.perf_counter()
         if not isinstance(rng, np.random.Generator):
             raise ConfigError("rng must be a numpy.random.Generator (e.g. np.random.default_rng(seed))")
-        P = _finite_points(target_points, "target_points")
+        P = as_points(target_points, "target_points")
         finite = np.all(np.isfinite(P), axis=1)
         vids = None
         cams = None
         if camera_positions is not None:
-            cams = _finite_points(camera_positions, "camera_positions")
+            cams = as_points(camera_positions, "camera_positions")
             if len(cams) == 0 or not np.all(np.isfinite(cams)):
                 raise ConfigError("camera_positions must be a non-empty, finite (C, 3) array or None")
         if view_ids is not None:
@@ -329,7 +317,7 @@ class AntipodalGraspGenerator:
         ray = -normals[i1]
         if cfg.closing_axis == "bisector":
             n2s = normals[i2] * np.where(np.einsum("ij,ij->i", normals[i2], ray) < 0, -1.0, 1.0)[:, None]
-            ray, nr = _unit(ray + n2s)
+            ray, nr = unit(ray + n2s)
             ray[nr < 1e-6] = -normals[i1][nr < 1e-6]
         p2_all, t_all = refine_opposite_contacts(P[i1], ray, P[i2], normals[i2])
         in_range = np.isfinite(t_all) & (t_all >= cfg.min_contact_distance) & (t_all <= cfg.max_contact_distance)
@@ -356,17 +344,17 @@ class AntipodalGraspGenerator:
             return [], info
 
         p1, p2 = P[i1], p2_all
-        y, dist = _unit(p2 - p1)
+        y, dist = unit(p2 - p1)
         mid = 0.5 * (p1 + p2)
         width = dist + cfg.width_margin
 
         # --- approach directions -------------------------------------------------------------------
-        pref, _ = _unit(np.asarray(cfg.preferred_approach, float))
+        pref, _ = unit(np.asarray(cfg.preferred_approach, float))
         pref = np.broadcast_to(pref, mid.shape).copy()
         if cams is not None and cfg.camera_approach_weight > 0:
             _, nc = cKDTree(cams).query(mid)
-            cam_dir, _ = _unit(mid - cams[nc])
-            blend, nb = _unit(pref + cfg.camera_approach_weight * cam_dir)
+            cam_dir, _ = unit(mid - cams[nc])
+            blend, nb = unit(pref + cfg.camera_approach_weight * cam_dir)
             pref = np.where((nb > 1e-3)[:, None], blend, pref)
         z0 = base_approach_directions(y, pref)
         yz0 = np.cross(y, z0)
@@ -375,7 +363,7 @@ class AntipodalGraspGenerator:
         # --- collision set: target + cropped scene (table points handled by the plane test) -------
         C = P
         if scene_points is not None:
-            S = _finite_points(scene_points, "scene_points")
+            S = as_points(scene_points, "scene_points")
             S = S[np.all(np.isfinite(S), axis=1)]
             lo, hi = P.min(0) - cfg.scene_crop_radius, P.max(0) + cfg.scene_crop_radius
             S = S[np.all((S >= lo) & (S <= hi), axis=1) & (S[:, 2] >= cfg.table_height + cfg.table_point_tolerance)]

@@ -66,6 +66,7 @@ from atap.errors import ConfigError, InvalidObservationError, PerceptionError
 from atap.geometry.sampling import voxel_downsample
 from atap.geometry.transforms import apply, invert, look_at, make_T
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_min_height, points_in_gripper
+from atap.grasping.points import as_points
 from atap.grasping.types import GraspCandidate
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
 
@@ -195,14 +196,6 @@ def grasp_from_cgn(T_cgn: np.ndarray, contact: np.ndarray, width: np.ndarray) ->
     out[:, :3, 3] = c + 0.5 * w[:, None] * T_cgn[:, :3, 0]
     out[:, 3, 3] = 1.0
     return out
-
-
-def _finite_points(a, name: str) -> np.ndarray:
-    P = np.asarray(a, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise InvalidObservationError(f"{name} must be an (N, 3) array of base-frame points (m), got shape "
-                                      f"{P.shape}; reshape with .reshape(-1, 3)")
-    return P[np.all(np.isfinite(P), axis=1)]
 
 
 def extra_available() -> bool:
@@ -352,12 +345,14 @@ class ContactGraspNetGenerator:
         t0 = time.perf_counter()
         if not isinstance(rng, np.random.Generator):
             raise ConfigError("rng must be a numpy.random.Generator (e.g. np.random.default_rng(seed))")
-        P = _finite_points(target_points, "target_points")
+        P = as_points(target_points, "target_points")
+        P = P[np.all(np.isfinite(P), axis=1)]
         if len(P) < cfg.min_target_points:
             raise PerceptionError(
                 f"contact-graspnet needs >= {cfg.min_target_points} finite target points, got {len(P)}; observe "
                 "the target from more views or lower ContactGraspNetConfig.min_target_points")
-        S = _finite_points(scene_points, "scene_points") if scene_points is not None else np.zeros((0, 3))
+        S = as_points(scene_points, "scene_points") if scene_points is not None else np.zeros((0, 3))
+        S = S[np.all(np.isfinite(S), axis=1)]
         info: dict[str, Any] = {"n_target_points": int(len(P)), "n_scene_points": int(len(S)),
                                 "input_frame": cfg.input_frame}
         lo, hi = P.min(axis=0) - cfg.crop_margin, P.max(axis=0) + cfg.crop_margin

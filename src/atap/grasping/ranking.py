@@ -88,7 +88,7 @@ class RankedGrasp(NamedTuple):
     terms: dict[str, Any]
 
 
-FeasibleFn = Callable[[np.ndarray], "bool | ReachResult"]
+FeasibleFn = Callable[[GraspCandidate], "bool | ReachResult"]
 
 
 def rank_grasps(candidates: list[GraspCandidate], affordance_points: np.ndarray | None,
@@ -97,9 +97,9 @@ def rank_grasps(candidates: list[GraspCandidate], affordance_points: np.ndarray 
     ``cfg.affordance_gate`` set, candidates whose contacts lie on A_ver (:func:`on_affordance`) come first.
 
     candidates: G grasps; affordance_points: A_ver (M, 3) in the base frame (None/empty → φ = 0).
-    feasible_fn(T_base_grasp (4, 4)) -> bool | ReachResult is called lazily in Q order (at most
-    cfg.max_feasibility_checks calls; stops after cfg.top_k feasible grasps). It receives the grasp
-    frame (the candidate's own array, not a copy); an IK on the panda_hand link wants
+    feasible_fn(candidate) -> bool | ReachResult is called lazily in Q order (at most
+    cfg.max_feasibility_checks calls; stops after cfg.top_k feasible grasps). It receives the
+    GraspCandidate (pose ``T_base_grasp`` and opening ``width``); an IK on the panda_hand link wants
     T_base_hand = T_base_grasp @ invert(T_HAND_GRASP).
     """
     return rank_grasps_with_info(candidates, affordance_points, cfg, feasible_fn)[0]
@@ -121,8 +121,7 @@ def rank_grasps_with_info(candidates: list[GraspCandidate], affordance_points: n
     C = np.stack([c.T_base_grasp[:3, 3] for c in candidates])
     s = np.array([c.quality for c in candidates], dtype=float)
     dc, dn = d_cen(C, A), d_near(C, A)
-    pc = np.exp(-dc ** 2 / (2.0 * cfg.sigma_c ** 2))
-    pn = np.exp(-dn ** 2 / (2.0 * cfg.sigma_n ** 2))
+    pc, pn = phi_cen(C, A, cfg.sigma_c), phi_near(C, A, cfg.sigma_n)
     Q = grasp_score_Q(s, pc, pn, cfg.lambdas)
     gated = on_affordance(candidates, A, cfg.affordance_gate)
     order = np.lexsort((-Q, ~gated))           # on-affordance first (when gated), then Q descending
@@ -132,7 +131,7 @@ def rank_grasps_with_info(candidates: list[GraspCandidate], affordance_points: n
         if feasible_fn is not None:
             if cfg.max_feasibility_checks is not None and info["n_checked"] >= cfg.max_feasibility_checks:
                 break
-            res = feasible_fn(candidates[o].T_base_grasp)
+            res = feasible_fn(candidates[o])
             info["n_checked"] += 1
             ok = bool(res.ok) if isinstance(res, ReachResult) else bool(res)
             reason = (res.reason if isinstance(res, ReachResult) else ("ok" if ok else "infeasible"))

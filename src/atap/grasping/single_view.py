@@ -38,9 +38,10 @@ from scipy.spatial import cKDTree
 from atap.errors import ConfigError, PerceptionError
 from atap.geometry.camera import depth_residual
 from atap.geometry.sampling import voxel_downsample
-from atap.grasping.antipodal import _finite_points, _unit, estimate_normals, grasp_frames
+from atap.grasping.antipodal import estimate_normals, grasp_frames
 from atap.grasping.config import SingleViewConfig
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_min_height
+from atap.grasping.points import as_points, unit
 from atap.grasping.types import GraspCandidate
 
 
@@ -63,7 +64,7 @@ def orientation_set(normals: np.ndarray, tilts_deg: Sequence[float], n_closing: 
     """
     n = np.asarray(normals, float)
     e = np.eye(3)[np.argmin(np.abs(n), axis=1)]
-    t1, _ = _unit(np.cross(n, e))
+    t1, _ = unit(np.cross(n, e))
     t2 = np.cross(n, t1)
     dirs = []
     for tilt in tilts_deg:
@@ -72,7 +73,7 @@ def orientation_set(normals: np.ndarray, tilts_deg: Sequence[float], n_closing: 
         for ph in phis:
             dirs.append(-(np.cos(th) * n + np.sin(th) * (np.cos(ph) * t1 + np.sin(ph) * t2)))
     A = np.stack(dirs, axis=1)                                            # (S, D, 3)
-    e1, _ = _unit(np.cross(A, t1[:, None, :] + 0.37 * t2[:, None, :]))   # any axis ⊥ a
+    e1, _ = unit(np.cross(A, t1[:, None, :] + 0.37 * t2[:, None, :]))   # any axis ⊥ a
     e2 = np.cross(A, e1)
     psi = np.arange(n_closing) * np.pi / n_closing
     B = np.cos(psi)[None, None, :, None] * e1[:, :, None] + np.sin(psi)[None, None, :, None] * e2[:, :, None]
@@ -186,9 +187,9 @@ class SingleViewGraspGenerator:
         t0 = time.perf_counter()
         if not isinstance(rng, np.random.Generator):
             raise ConfigError("rng must be a numpy.random.Generator (e.g. np.random.default_rng(seed))")
-        P = _finite_points(target_points, "target_points")
+        P = as_points(target_points, "target_points")
         keep = np.all(np.isfinite(P), axis=1)
-        cams = None if camera_positions is None else _finite_points(camera_positions, "camera_positions")
+        cams = None if camera_positions is None else as_points(camera_positions, "camera_positions")
         vids = None if view_ids is None else np.asarray(view_ids).reshape(-1)
         if vids is not None and (cams is None or len(vids) != len(P)):
             raise ConfigError("view_ids must be (N,) ints matching target_points, given with camera_positions")
@@ -203,7 +204,7 @@ class SingleViewGraspGenerator:
         info: dict[str, Any] = {"generator": self.kind, "n_target_points": int(len(P))}
         n_obs = len(P)
         if imagined_points is not None and len(imagined_points):
-            Ig = _finite_points(imagined_points, "imagined_points")
+            Ig = as_points(imagined_points, "imagined_points")
             Ig = Ig[np.all(np.isfinite(Ig), axis=1)]
             if cfg.voxel_size > 0 and len(Ig):
                 (Ig,) = voxel_downsample(Ig, cfg.voxel_size)
@@ -242,7 +243,7 @@ class SingleViewGraspGenerator:
                         reason="every hand pose at the seeds goes below the table plane (part too low)")
             return [], info
 
-        S = np.zeros((0, 3)) if scene_points is None else _finite_points(scene_points, "scene_points")
+        S = np.zeros((0, 3)) if scene_points is None else as_points(scene_points, "scene_points")
         S = S[np.all(np.isfinite(S), axis=1)]
         lo_b, hi_b = P.min(0) - cfg.scene_crop_radius, P.max(0) + cfg.scene_crop_radius
         S = S[np.all((S >= lo_b) & (S <= hi_b), axis=1) & (S[:, 2] >= cfg.table_height + cfg.table_point_tolerance)]

@@ -1,4 +1,4 @@
-"""Grasp candidate type, the GraspGenerator protocol and the generator registry.
+"""Grasp candidate type and the GraspGenerator protocol (the registry: :mod:`atap.grasping.registry`).
 
 Grasp frame (see :mod:`atap.robot`): origin between the fingertip pads, +z the approach direction,
 +y the closing axis, +x = y × z. The *grasp center* used by the ranking terms φ_cen / φ_near is
@@ -8,11 +8,10 @@ this frame's origin, ``T_base_grasp[:3, 3]``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from atap.errors import ConfigError
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,44 +90,3 @@ class GraspGenerator(Protocol):
                  rng: np.random.Generator, *, camera_positions: np.ndarray | None = None,
                  view_ids: np.ndarray | None = None, frames=None, focus_points=None) -> list[GraspCandidate]:
         ...
-
-
-def _make_antipodal(**cfg: Any) -> GraspGenerator:
-    from atap.grasping.antipodal import AntipodalGraspGenerator
-    from atap.grasping.config import AntipodalConfig
-
-    return AntipodalGraspGenerator(AntipodalConfig.from_dict(cfg))
-
-
-def _make_single_view(**cfg: Any) -> GraspGenerator:
-    from atap.grasping.config import SingleViewConfig
-    from atap.grasping.single_view import SingleViewGraspGenerator
-
-    return SingleViewGraspGenerator(SingleViewConfig.from_dict(cfg))
-
-
-def _make_contact_graspnet(**cfg: Any) -> GraspGenerator:
-    from atap.grasping.contact_graspnet import ContactGraspNetConfig, ContactGraspNetGenerator
-
-    return ContactGraspNetGenerator(ContactGraspNetConfig.from_dict(cfg))
-
-
-#: Registered grasp generators by string id; factories import their heavy dependencies lazily
-#: ("contact-graspnet" needs the optional cgn extra: torch, torch_geometric, cgn-pytorch).
-GRASP_GENERATORS: dict[str, Callable[..., GraspGenerator]] = {
-    "single-view": _make_single_view,
-    "antipodal": _make_antipodal,
-    "contact-graspnet": _make_contact_graspnet,
-}
-
-
-def make_grasp_generator(kind: str, **cfg: Any) -> GraspGenerator:
-    """Build a registered grasp generator by id with JSON-able config fields as keywords.
-
-    Raises ConfigError for an unknown id (listing the known ones) or unknown config fields.
-    """
-    try:
-        factory = GRASP_GENERATORS[kind]
-    except KeyError:
-        raise ConfigError(f"unknown grasp generator {kind!r}; known ids: {sorted(GRASP_GENERATORS)}") from None
-    return factory(**cfg)

@@ -67,11 +67,6 @@ class PerceptionState:
         """h_k* (highest ρ), or None when there is no hypothesis."""
         return self.hypotheses[0] if self.hypotheses else None
 
-    @property
-    def affordance_sets(self) -> list[np.ndarray]:
-        """A_t^(k) for k = 1..K, (M, 3) each, base frame."""
-        return [h.affordance_points for h in self.hypotheses]
-
     def summary(self) -> dict:
         """JSON-able digest for the episode trace."""
         return {

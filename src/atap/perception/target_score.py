@@ -13,7 +13,7 @@ import numpy as np
 
 from atap.errors import AtapError
 from atap.perception.config import PerceptionConfig
-from atap.perception.masks import size_plausibility
+from atap.perception.size_prior import size_plausibility
 from atap.perception.registration import MultiHypothesisRegistration
 from atap.perception.shape_prior import make_shape_prior
 

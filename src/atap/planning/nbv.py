@@ -179,7 +179,7 @@ def nbv_scores(q: np.ndarray, w: np.ndarray, T_cur: np.ndarray, T_cands: np.ndar
     if len(w) == 1:
         H_hat = np.full(len(T), H_t)
     else:
-        H_hat = q_bar * entropy(w_plus) + (1.0 - q_bar) * entropy(w_minus)
+        H_hat = expected_posterior_entropy(w, q, cfg.eps)
     delta_H = disambiguation_gain(H_t, H_hat)
     c_move = motion_cost(T_cur, T, cfg).reshape(-1)
     return {"q_ver": q, "q_bar": q_bar, "w_plus": w_plus, "w_minus": w_minus, "H_hat": H_hat,
@@ -253,6 +253,9 @@ class PlanDecision:
     timings: dict[str, float] = field(default_factory=dict)
     message: str = ""
     r_t_all: float | None = None
+    verified: bool = False
+    """The verification condition (r_t < τ_r ∧ H_t < τ_H) held; with ``stop_on_verified=False`` the
+    planner reports it here and keeps choosing views (the caller decides whether to stop)."""
 
     @property
     def n_candidates(self) -> int:
@@ -314,7 +317,8 @@ class ViewPlanner:
     def plan(self, hypotheses: Sequence[Hypothesis], weights: np.ndarray, frames: Sequence[Observation],
              boxes: Sequence[Box], target_centroid: np.ndarray, checker: ReachabilityChecker, t: int,
              T_base_cam: np.ndarray | None = None, K: np.ndarray | None = None,
-             image_shape: tuple[int, int] | None = None, H_t: float | None = None) -> PlanDecision:
+             image_shape: tuple[int, int] | None = None, H_t: float | None = None,
+             stop_on_verified: bool = True) -> PlanDecision:
         """One planning step at view count t.
 
         hypotheses: K registration hypotheses h_k (affordance_points A^(k)_t, completion mesh);
@@ -322,7 +326,8 @@ class ViewPlanner:
         target_centroid: (3,) centre of the candidate sphere; checker: reachability of camera poses;
         T_base_cam / K / image_shape: current camera pose v_t, intrinsics (3, 3) and (H, W) of the
         camera that will take the next frame (default: those of the latest frame); H_t: hypothesis
-        entropy (default H(w)).
+        entropy (default H(w)); stop_on_verified: False reports the verification condition in
+        ``PlanDecision.verified`` and keeps planning (it still stops at the budget T).
         """
         cfg = self.cfg
         if len(hypotheses) == 0:
@@ -355,7 +360,8 @@ class ViewPlanner:
             return dec
         dec.r_t_all = r_t
         stop, reason = should_terminate(r_t, H, t, cfg)
-        if stop:
+        dec.verified = reason == REASON_VERIFIED
+        if stop and (stop_on_verified or not dec.verified or t >= cfg.T):
             dec.terminate, dec.reason = True, reason
             return dec
 
@@ -377,7 +383,8 @@ class ViewPlanner:
         if cfg.r_t_scope == "reachable":
             seen_through = evidence[k_star][1]
             dec.r_t = reachable_unverified_ratio(S[k_star], reachable[k_star] & ~seen_through, cfg.eps)
-            if should_terminate(dec.r_t, H, t, cfg) == (True, REASON_VERIFIED):
+            dec.verified = dec.verified or should_terminate(dec.r_t, H, t, cfg) == (True, REASON_VERIFIED)
+            if dec.verified and stop_on_verified:
                 timings["view_scoring"] = time.perf_counter() - t0
                 dec.terminate, dec.reason = True, REASON_VERIFIED
                 return dec
