@@ -135,3 +135,18 @@ def test_report_errors_and_stage_names(tmp_path):
 
     assert FAILURE_STAGES == EPISODE_STAGES
     assert cli_main(["report", str(tmp_path / "missing")]) == 2
+
+
+def test_affordance_accuracy_strict_and_loose(tmp_path):
+    """failure_flow.md reports the mean 1 cm precision, the strict share (> 0.5) and the loose share;
+    rows written before the fields existed count in n only."""
+    rows = []
+    for seed, (prec, loose) in enumerate([(0.9, True), (0.4, True), (None, False), (0.8, True)]):
+        r = _row("mug-pour", seed, "atap", fgs=False, o_aff=0.1, stage="grasp_execution")
+        r.update(affordance_precision=prec, affordance_loose_ok=loose)
+        rows.append(r)
+    rows.append(_row("mug-pour", 9, "atap", o_aff=0.1, stage="grasp_execution"))          # no fields: old row
+    (tmp_path / RESULTS_FILE).write_text("".join(dumps_row(r) + "\n" for r in rows))
+    write_report(tmp_path)
+    text = (tmp_path / "failure_flow.md").read_text()
+    assert "| `atap` | 4 | 3 | 0.70 | 50.0 | 75.0 |" in text
