@@ -7,7 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+import trimesh
 
 from atap.sim.scenes import sample_scene
 from atap.sim.user_objects import load_user_objects
@@ -31,8 +33,14 @@ def test_committed_set_is_what_the_script_writes(tmp_path):
                    check=True, capture_output=True)
     committed = sorted(p.name for p in OBJECTS.parent.iterdir())
     assert sorted(p.name for p in tmp_path.iterdir()) == committed
+    assert (tmp_path / "objects.yaml").read_text() == OBJECTS.read_text()
     for name in committed:
-        assert (tmp_path / name).read_bytes() == (OBJECTS.parent / name).read_bytes(), name
+        if name.endswith(".obj"):       # same geometry; floats may differ in the last digit across CPUs
+            a = trimesh.load(tmp_path / name, force="mesh", process=False)
+            b = trimesh.load(OBJECTS.parent / name, force="mesh", process=False)
+            assert a.faces.shape == b.faces.shape, name
+            va, vb = (np.round(m.vertices, 6) for m in (a, b))          # order-free (hull vertex order)
+            np.testing.assert_allclose(va[np.lexsort(va.T)], vb[np.lexsort(vb.T)], atol=2e-6, err_msg=name)
 
 
 @pytest.mark.parametrize("task,category", [("mug-pour", "mug"), ("knife-cut", "knife"), ("scissors-cut", "scissors")])
