@@ -57,6 +57,7 @@ class PandaKinematicChecker:
         self._world = World(WorldConfig())
         self._world.move_to_initial_view()
         self._robot = SimRobot(self._world)
+        self._envelope: tuple[float, float] | None = None
 
     @property
     def T_hand_cam(self) -> np.ndarray:
@@ -75,7 +76,13 @@ class PandaKinematicChecker:
     def base_envelope(self, margin: float) -> tuple[float, float]:
         """(radius, top) in m: the vertical cylinder about the base axis that holds panda_link0 and
         panda_link1 at every joint-1 angle (the largest AABB half-width over a joint-1 sweep; the links
-        are near-cylinders about the axis) grown by ``margin``."""
+        are near-cylinders about the axis) grown by ``margin``. Swept once per checker."""
+        if self._envelope is None:
+            self._envelope = self._sweep_base()
+        radius, top = self._envelope
+        return radius + margin, top + margin
+
+    def _sweep_base(self) -> tuple[float, float]:
         world, body = self._world, self._world.panda.body
         saved = world.panda.snapshot()
         radius, top = 0.0, 0.0
@@ -90,7 +97,7 @@ class PandaKinematicChecker:
                     top = max(top, float(hi[2]))
         finally:
             world.panda.restore(saved)
-        return radius + margin, top + margin
+        return radius, top
 
     def set_occupied_voxels(self, centres: np.ndarray, size: float, ignore_links=()) -> None:
         """Known occupied space for the arm checks (:meth:`atap.sim.world.World.set_occupied_voxels`)."""

@@ -231,10 +231,10 @@ class Session:
         if len(sup.contacts):
             add_grasp_view_term(plan, sup.contacts, self.state.hypotheses[plan.k_star], self.state.boxes,
                                 self.frames[-1], cfg.planner, cfg.grasp_aware_weight)
-        state = ("one has every contact observed" if sup.supported else
+        status = ("one has every contact observed" if sup.supported else
                  "none has every contact observed (affordance verified: kept looking)" if plan.verified else
                  "none has every contact observed")
-        rec.notes.append(f"grasp-aware: {sup.n_on_affordance} top on-affordance grasps, {state}; "
+        rec.notes.append(f"grasp-aware: {sup.n_on_affordance} top on-affordance grasps, {status}; "
                          f"{len(sup.contacts)} unobserved contacts scored in the views")
 
     def scene_points(self) -> np.ndarray:
