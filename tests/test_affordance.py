@@ -8,8 +8,9 @@ from atap.errors import ConfigError, PerceptionError
 from atap.geometry.transforms import apply, make_T
 from atap.perception.affordance import (AffordancePredictor, PartLabelTransfer, affordance_hypotheses,
                                         affordance_mask, make_affordance_predictor)
+from atap.perception.category_models import KnifeModel, MugModel, ScissorsModel
+from atap.perception.completion_mesh import sample_surface
 from atap.perception.config import AffordanceConfig, PerceptionConfig
-from atap.perception.shape_prior import KnifeModel, MugModel, ScissorsModel, sample_surface
 from atap.perception.types import Completion, Hypothesis
 
 from synthetic import rot_z

@@ -8,12 +8,13 @@ from atap.errors import AtapError, EmptyMaskError, InvalidObservationError, Perc
 from atap.geometry.raycast import box_mesh
 from atap.geometry.transforms import apply, make_T
 from atap.observation import Observation
+from atap.perception.category_models import MugModel
+from atap.perception.completion_mesh import sample_surface
 from atap.perception.config import RegistrationConfig
+from atap.perception.hypotheses import RawHypothesis, select_hypotheses
 from atap.perception.pipeline import PerceptionPipeline
-from atap.perception.registration import (ObservedScene, RawHypothesis, ghost_points, hypothesis_entropy,
-                                          hypothesis_weights, registration_reliability, scaled_icp,
-                                          select_hypotheses, sim_scale, umeyama)
-from atap.perception.shape_prior import MugModel, sample_surface
+from atap.perception.registration import (ObservedScene, ghost_points, hypothesis_entropy, hypothesis_weights,
+                                          registration_reliability, scaled_icp, sim_scale, umeyama)
 from atap.perception.types import TaskSpec
 
 from synthetic import flat_tool_trial, lying_mug_trial, mug_trial, render, rot_z, top_view_pose

@@ -10,10 +10,11 @@ import pytest
 from atap.errors import ConfigError, PerceptionError
 from scipy.spatial import cKDTree
 
+from atap.perception.category_models import MugModel, ransac_circle
 from atap.perception.cloud import FreeSpace, TargetCloud
 from atap.perception.config import ShapePriorConfig
-from atap.perception.shape_prior import (SHAPE_PRIORS, MugModel, ParametricShapePrior, ShapePrior,
-                                         estimate_support_height, make_shape_prior, ransac_circle)
+from atap.perception.shape_prior import (SHAPE_PRIORS, ParametricShapePrior, ShapePrior, estimate_support_height,
+                                         make_shape_prior)
 
 from synthetic import flat_tool_trial, mug_trial, render, top_view_pose
 

@@ -231,7 +231,7 @@ class RegistrationConfig(_Stage):
 
     tie_rho: float = 0.002
     """Hypotheses with ρ within tie_rho of the best are equally plausible (numerical noise of F, G,
-    R); they are merged first, most central affordance placement first (see registration.py)."""
+    R); they are merged first, most central affordance placement first (see hypotheses.py)."""
 
     def __post_init__(self) -> None:
         c = type(self).__name__
