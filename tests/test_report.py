@@ -150,3 +150,36 @@ def test_affordance_accuracy_strict_and_loose(tmp_path):
     write_report(tmp_path)
     text = (tmp_path / "failure_flow.md").read_text()
     assert "| `atap` | 4 | 3 | 0.70 | 50.0 | 75.0 |" in text
+
+
+def test_issue_targets_measured_from_rows(tmp_path):
+    """targets.md: each target computed from the rows (a change in one row flips its verdict)."""
+    from atap.eval.targets import issue_targets, write_targets
+
+    rows = []
+    for seed, o in enumerate((0.1, 0.1, 0.9, 0.9)):        # 2 low, 2 high scenes on each task
+        for task in ("mug-pour", "knife-cut"):
+            r = _row(task, seed, "atap", fgs=True, steps=1, o_aff=o, episode_s=1.0)
+            r["timings"].update({"stage.grasp_generation": 0.2, "stage.grasp_ranking": 0.1})
+            rows.append(r)
+            rows.append(_row(task, seed, "recon-nbv", fgs=seed != 0, steps=4, o_aff=o, episode_s=1.0))
+            rows.append(_row(task, seed, "atap-single-hyp", fgs=seed != 2, steps=1, o_aff=o, episode_s=1.0))
+    (tmp_path / RESULTS_FILE).write_text("\n".join(dumps_row(r) for r in rows) + "\n")
+    got = {t.what: t for t in issue_targets(load_rows(tmp_path))}
+    assert got["`atap` − `recon-nbv` average FGS"].measured == "+25.0 points"
+    assert got["`atap` − `recon-nbv` average FGS"].met is True
+    assert got["`atap` Steps / `recon-nbv` Steps"].met is True            # 1 / 4
+    assert got["high occlusion: `atap` FGS against `atap-single-hyp` (paired scenes)"].met is True
+    assert got["`atap` median grasp stage (generation + ranking with feasibility) per episode"].measured.startswith("0.30 s")
+    assert got["`gt-grasp` FGS on mug-pour"].met is None                   # no gt-grasp rows: not measured
+    assert got["occlusion mix on mug-pour: high / low share of scenes"].met is True
+    rows[0]["fgs"] = False                                               # atap mug seed 0 fails: still +12.5
+    for r in rows:
+        if r["method"] == "atap" and r["seed"] == 2:
+            r["fgs"] = False                                             # and both high seeds 2: now +0.0
+    (tmp_path / RESULTS_FILE).write_text("\n".join(dumps_row(r) for r in rows) + "\n")
+    got = {t.what: t for t in issue_targets(load_rows(tmp_path))}
+    assert got["`atap` − `recon-nbv` average FGS"].met is False
+    assert got["high occlusion: `atap` FGS against `atap-single-hyp` (paired scenes)"].met is False
+    text = write_targets(load_rows(tmp_path), tmp_path, tmp_path)[0].read_text()
+    assert "**missed**" in text and "not measured" in text

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from atap.errors import AtapError, ConfigError
 
@@ -60,7 +61,7 @@ def cmd_scene_stats(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from atap.eval.demo import run_demo
 
-    result = run_demo(args.task, args.seed, args.out, method=args.method, instruction=args.instruction)
+    result = run_demo(args.task, args.seed, args.out, method=args.method, instruction=args.instruction, rrd=args.rrd)
     return 0 if result is not None else 1
 
 
@@ -75,7 +76,16 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_plan(args: argparse.Namespace) -> int:
     from atap.episode.recording import plan_from_recording
 
-    decision = plan_from_recording(args.recording)
+    recorder = None
+    if args.rrd:
+        from atap.eval.viewer import RerunRecorder
+
+        recorder = RerunRecorder(args.rrd, name=f"plan-{args.recording}")
+    try:
+        decision = plan_from_recording(args.recording, observers=[recorder] if recorder else ())
+    finally:
+        if recorder is not None:
+            recorder.close()
     print(json.dumps(decision.to_dict(), indent=1))
     return 0
 
@@ -101,8 +111,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     seeds = args.seeds if args.seeds is not None else _seeds(SPLITS[args.split or "dev"])
     config = load_config(args.config, args.set)
     methods = args.methods if args.methods else list(METHODS)
+    if args.rrd_dir:
+        from atap.eval.viewer import require_rerun
+
+        require_rerun()   # fail before any episode runs
     specs = plan_episodes(args.tasks, seeds, methods, config, objects_file=args.objects,
-                          with_trace=args.artifacts)
+                          with_trace=args.artifacts, rrd_dir=args.rrd_dir)
     summary = run_bench(specs, args.out, executor=args.executor, workers=args.workers, ray_address=args.ray_address,
                         retries=args.retries, artifacts=args.artifacts, retry_errors=args.retry_errors,
                         progress=not args.quiet,
@@ -112,9 +126,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from atap.eval.report import write_report
+    from atap.eval.report import load_rows, write_report
+    from atap.eval.targets import write_targets
 
     written = write_report(args.results)
+    written += write_targets(load_rows(args.results), Path(args.results), args.results)
     print(json.dumps({"results": args.results, "written": [str(p) for p in written]}))
     return 0
 
@@ -149,6 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--method", default="atap")
     s.add_argument("--instruction", default=None, help="default: the task's canonical instruction")
     s.add_argument("--out", default="out/demo")
+    s.add_argument("--rrd", default=None, metavar="FILE",
+                   help="also write a rerun recording of every step (needs atap[viewer]; open with `rerun FILE`)")
     s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("record", help="write a recorded episode (frames + poses) from the simulator")
@@ -160,6 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("plan", help="run the planner over a recording and print the next decision")
     s.add_argument("recording")
+    s.add_argument("--rrd", default=None, metavar="FILE",
+                   help="also write a rerun recording of the steps (atap[viewer])")
     s.set_defaults(func=cmd_plan)
 
     s = sub.add_parser("bench", help="run methods × tasks × seeds into a resumable results.jsonl")
@@ -179,12 +199,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="config override, repeatable (e.g. --set planner.T=3)")
     s.add_argument("--artifacts", action="store_true", help="also write each episode's full JSON (with trace)")
+    s.add_argument("--rrd-dir", default=None, metavar="DIR",
+                   help="also write one rerun recording per episode into DIR (needs atap[viewer]; off by default)")
     s.add_argument("--retries", type=int, default=1, help="re-runs of a failed or lost episode (default 1)")
     s.add_argument("--retry-errors", action="store_true", help="re-run episodes whose stored row is an error")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_bench)
 
-    s = sub.add_parser("report", help="tables, occlusion plot, ablation, failure flow, compute from a results dir")
+    s = sub.add_parser("report", help="tables, occlusion plot, ablation, failure flow, compute, targets from a results dir")
     s.add_argument("results", help="results directory written by `atap bench`")
     s.set_defaults(func=cmd_report)
     return p

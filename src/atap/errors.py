@@ -35,3 +35,7 @@ class PerceptionError(AtapError):
 
 class GroundTruthAccessError(AtapError, PermissionError):
     """A non-oracle method read simulator ground truth (poses, meshes, body ids) it must not see."""
+
+
+class MissingDependencyError(AtapError, ImportError):
+    """An optional dependency a requested feature needs is not installed; the message names the extra."""

@@ -124,8 +124,9 @@ def robot_for(name: str):
     raise ConfigError(f"unknown robot {name!r}; use 'perceived', 'panda' or 'none'")
 
 
-def plan_from_recording(path: str | Path, robot: str | None = None) -> NextView | GraspDecision:
-    """Run an ATAP session over the recorded frames in order; return the decision after the last."""
+def plan_from_recording(path: str | Path, robot: str | None = None, observers=()) -> NextView | GraspDecision:
+    """Run an ATAP session over the recorded frames in order; return the decision after the last.
+    observers: called with each step's StepSnapshot (:mod:`atap.episode.snapshot`)."""
     meta, frames, labels = load_recording(path)
     config = ATAPConfig.from_dict({**ATAPConfig().to_dict(), **meta.get("config", {})})
     has_masks = [lab is not None for lab in labels]
@@ -136,6 +137,8 @@ def plan_from_recording(path: str | Path, robot: str | None = None) -> NextView 
         config = config.replace(mask_provider="geometric")
     atap = ATAP(config, robot=robot_for(robot or meta.get("robot", "perceived")), mask_provider=provider)
     session = atap.start(meta["instruction"], frames[0])
+    for fn in observers:
+        session.add_observer(fn)
     decision = session.step()
     for obs in frames[1:]:
         if not isinstance(decision, NextView):

@@ -7,6 +7,8 @@
 
 ``session.trace`` holds one record per step: hypotheses (T, α, ρ, w), H_t, r_t, the chosen view
 and its score terms, the number of feasible candidates, stage timings, and every fallback.
+``session.add_observer(fn)`` also hands ``fn`` a :class:`~atap.episode.snapshot.StepSnapshot` (the same
+step with its clouds, hypotheses, view scores and grasp candidates) at the end of every step.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from scipy.spatial import cKDTree
 from atap.episode.config import ATAPConfig
 from atap.episode.decisions import GraspDecision, NextView
 from atap.episode.grasp_aware import add_grasp_view_term, grasp_support
+from atap.episode.snapshot import (SNAPSHOT_TOP_GRASPS, GraspSnapshot, Observer, StepSnapshot, hypothesis_snapshots,
+                                   view_scores)
 from atap.errors import AtapError, EmptyMaskError, PerceptionError
 from atap.geometry.camera import backproject
 from atap.geometry.sampling import voxel_downsample
@@ -125,8 +129,24 @@ class Session:
         self.grasp_affordance: np.ndarray | None = None
         """(M, 3) the affordance set the grasp was ranked with (A_ver, or a baseline's override)."""
         self.done = False
+        self._observers: list[Observer] = []
         if isinstance(robot, AnyPose):
             self.notes.append("no robot model given: every view and grasp is assumed reachable")
+
+    def add_observer(self, fn: Observer) -> None:
+        """Call ``fn(StepSnapshot)`` at the end of every later step (viewers, reports)."""
+        self._observers.append(fn)
+
+    def _emit(self, plan, rec: "StepRecord", decision, grasps: GraspSnapshot | None = None) -> None:
+        if not self._observers:
+            return
+        state = self.state
+        snap = StepSnapshot(t=rec.t, record=rec.to_dict(), observation=self.frames[-1], target_points=state.points,
+                            scene_points=self.scene_points(), boxes=list(state.boxes),
+                            hypotheses=hypothesis_snapshots(state, plan), k_star=int(plan.k_star), H_t=float(plan.H_t),
+                            decision=decision, views=view_scores(plan), grasps=grasps)
+        for fn in self._observers:
+            fn(snap)
 
     # ------------------------------------------------------------------ observations
     def add_observation(self, obs: Observation) -> None:
@@ -182,14 +202,17 @@ class Session:
             scores.update(n_candidates=plan.n_candidates, n_feasible=plan.n_feasible)
             rec.decision, rec.view = "view", {"T_base_cam": np.round(plan.next_view, 6).tolist(), **scores}
             self.trace.append(rec)
+            decision = NextView(np.asarray(plan.next_view), scores, step=self.t + 1)
+            self._emit(plan, rec, decision)
             self.t += 1
-            return NextView(np.asarray(plan.next_view), scores, step=self.t)
+            return decision
         rec.decision, rec.termination = "grasp", plan.reason
         if plan.message:
             notes.append(plan.message)
-        decision = self._select_grasp(plan, rec)
+        decision, grasps = self._select_grasp(plan, rec)
         self.trace.append(rec)
         self.done = True
+        self._emit(plan, rec, decision, grasps)
         return decision
 
     def force_grasp(self, reason: str = "forced") -> GraspDecision:
@@ -201,9 +224,10 @@ class Session:
                          r_t=float(self.last_plan.r_t), decision="grasp", termination=reason,
                          notes=[f"view loop stopped early: {reason}"])
         self.last_plan.reason = reason
-        decision = self._select_grasp(self.last_plan, rec)
+        decision, grasps = self._select_grasp(self.last_plan, rec)
         self.trace.append(rec)
         self.done = True
+        self._emit(self.last_plan, rec, decision, grasps)
         return decision
 
     # ------------------------------------------------------------------ grasping
@@ -329,7 +353,15 @@ class Session:
         A, _ = self._affordance_for_grasp(self.last_plan, rec)
         return self._propose_grasps(self.last_plan, A, rec), A
 
-    def _select_grasp(self, plan, rec: StepRecord) -> GraspDecision:
+    def _grasp_snapshot(self, cands: list, A_ver: np.ndarray, source: str) -> GraspSnapshot | None:
+        """The top of the ranking order (before feasibility) for the observers; None without observers."""
+        if not self._observers:
+            return None
+        cfg = replace(self.config.ranking, top_k=SNAPSHOT_TOP_GRASPS)
+        return GraspSnapshot(affordance=A_ver, source=source, top=rank_grasps_with_info(cands, A_ver, cfg)[0])
+
+    def _select_grasp(self, plan, rec: StepRecord) -> tuple[GraspDecision, GraspSnapshot | None]:
+        """The grasp decision of the step and, with observers, its GraspSnapshot."""
         t0 = time.perf_counter()
         A_ver, source = self._affordance_for_grasp(plan, rec)
         self.grasp_affordance = A_ver
@@ -337,8 +369,8 @@ class Session:
             cands = self._propose_grasps(plan, A_ver, rec)
         except PerceptionError as e:
             rec.notes.append(f"grasp generation failed: {e}")
-            return GraspDecision(None, 0.0, 0.0, affordance_source=source, ok=False, reason=f"grasp_generation: {e}",
-                                 step=self.t, termination=plan.reason or "")
+            return (GraspDecision(None, 0.0, 0.0, affordance_source=source, ok=False, reason=f"grasp_generation: {e}",
+                                  step=self.t, termination=plan.reason or ""), self._grasp_snapshot([], A_ver, source))
         rec.timings["grasp_generation"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         check = getattr(self.robot, "check_grasp_pose", None)
@@ -349,15 +381,16 @@ class Session:
         rec.notes.append(f"grasp ranking: {info['n_candidates']} candidates, {info['n_checked']} checked, "
                          f"infeasible {info['infeasible_reasons']}")
         rec.timings["grasp_ranking"] = time.perf_counter() - t1
+        snapshot = self._grasp_snapshot(cands, A_ver, source)
         if not ranked:
             reason = "no grasp candidate" if not cands else "no candidate passed IK/collision checks"
             return GraspDecision(None, 0.0, 0.0, {"n_candidates": len(cands)}, source, ok=False, reason=reason,
-                                 step=self.t, termination=plan.reason or "")
+                                 step=self.t, termination=plan.reason or ""), snapshot
         best = ranked[0]
         terms = {k: float(v) for k, v in best.terms.items()}
         terms.update(n_candidates=len(cands), n_ranked=len(ranked), n_affordance=int(len(A_ver)))
         return GraspDecision(best.candidate.T_base_grasp, float(best.candidate.width), float(best.Q), terms, source,
-                             step=self.t, termination=plan.reason or "")
+                             step=self.t, termination=plan.reason or ""), snapshot
 
 
 class ATAP:

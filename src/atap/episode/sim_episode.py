@@ -99,11 +99,15 @@ def classify_failure(gt_affordance: np.ndarray, decision: GraspDecision | None, 
     return "grasp_execution", outcome.reason if outcome is not None else "not executed"
 
 
-def run_session_in_world(world, scene, method, config, instruction: str | None = None, progress=None):
-    """Drive a method's session in the world until its grasp decision; returns (session, camera_poses, moves_failed)."""
+def run_session_in_world(world, scene, method, config, instruction: str | None = None, progress=None,
+                         observers=()):
+    """Drive a method's session in the world until its grasp decision; returns (session, decision,
+    camera_poses). observers: called with each step's StepSnapshot (:mod:`atap.episode.snapshot`)."""
     from atap.episode.methods import build_method
 
     session = build_method(method, config, world, scene).start(instruction or scene.task.instruction, world.observe())
+    for fn in observers:
+        session.add_observer(fn)
     poses = [world.camera_pose()]
     decision = session.step()
     while isinstance(decision, NextView):
@@ -123,7 +127,7 @@ def run_session_in_world(world, scene, method, config, instruction: str | None =
 def gt_grasp_decision(world, scene) -> GraspDecision:
     """The ``gt-grasp`` bound's decision: the best GT-planned on-affordance grasp (ORACLE: GT meshes),
     the scene sampler's own solvability planner run with a larger check budget."""
-    from atap.sim.scenes import gt_affordance_grasps
+    from atap.sim.gt_grasps import gt_affordance_grasps
 
     t0 = time.perf_counter()
     grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1)
@@ -136,10 +140,11 @@ def gt_grasp_decision(world, scene) -> GraspDecision:
 
 
 def run_episode(world, scene, method: str = "atap", config=None, instruction: str | None = None,
-                progress=None, execute: bool = True) -> EpisodeResult:
+                progress=None, execute: bool = True, observers=()) -> EpisodeResult:
     """One episode: closed loop with ``method`` from the initial view, then execute its grasp
     (``execute=False`` stops after the decision: GS/FGS are then False and execution is empty).
-    ``gt-grasp`` runs no session: it executes :func:`gt_grasp_decision`."""
+    ``gt-grasp`` runs no session: it executes :func:`gt_grasp_decision`. observers: see
+    :func:`run_session_in_world`."""
     from atap.episode.config import ATAPConfig
 
     config = config or ATAPConfig()
@@ -150,7 +155,8 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
         if method == "gt-grasp":
             decision, poses = gt_grasp_decision(world, scene), [world.camera_pose()]
         else:
-            session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress)
+            session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress,
+                                                            observers)
     except GroundTruthAccessError:
         raise
     except AtapError as e:

@@ -51,6 +51,8 @@ class EpisodeSpec:
     """sha1 (10 hex) of the objects file's content: part of the key, so edited objects re-run."""
     with_trace: bool = False
     """Return the full episode dict with its trace (for --artifacts)."""
+    rrd_dir: str | None = None
+    """Absolute directory for a rerun recording of the episode (--rrd-dir); not part of the key."""
 
     @property
     def key(self) -> str:
@@ -66,13 +68,14 @@ def _file_sha(path: str) -> str:
 
 
 def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config=None,
-                  objects_file: str | None = None, with_trace: bool = False) -> list[EpisodeSpec]:
+                  objects_file: str | None = None, with_trace: bool = False,
+                  rrd_dir: str | None = None) -> list[EpisodeSpec]:
     """The episodes of a study in a fixed order (task, seed, method); validates ids up front. Each
     episode carries its method's effective config and hash (:func:`atap.episode.methods.effective_config`),
     so an override of one baseline's section re-runs only that baseline."""
     from atap.episode.config import ATAPConfig
     from atap.episode.methods import METHODS, effective_config
-    from atap.sim.scenes import TASKS
+    from atap.sim.scene_types import TASKS
 
     config = config or ATAPConfig()
     bad = [t for t in tasks if t not in TASKS]
@@ -85,13 +88,14 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
         raise ConfigError("a benchmark needs at least one task, seed and method")
     objects = os.path.abspath(objects_file) if objects_file else None
     sha = _file_sha(objects) if objects else None
+    rrd_dir = os.path.abspath(rrd_dir) if rrd_dir else None
     effective = {m: effective_config(m, config) for m in methods}
     cfgs = {m: (c.to_dict(), c.hash()) for m, c in effective.items()}
     seen, specs = set(), []
     for task in tasks:
         for seed in seeds:
             for method in methods:
-                spec = EpisodeSpec(task, int(seed), method, *cfgs[method], objects, sha, with_trace)
+                spec = EpisodeSpec(task, int(seed), method, *cfgs[method], objects, sha, with_trace, rrd_dir)
                 if spec.key not in seen:
                     seen.add(spec.key)
                     specs.append(spec)
@@ -157,20 +161,33 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
         return error_row(spec, e, traceback_tail(), where="scene", row=row)
     t_scene = time.perf_counter() - t0
     row.update(o_aff=float(scene.o_aff), o_aff_bin=scene.o_aff_bin, scene=scene.summary())
+    recorder = None
     try:
         from atap.episode.config import ATAPConfig
         from atap.episode.sim_episode import run_episode
 
-        result = run_episode(world, scene, spec.method, ATAPConfig.from_dict(spec.config))
+        if spec.rrd_dir:
+            from atap.eval.viewer import RerunRecorder
+
+            recorder = RerunRecorder(Path(spec.rrd_dir) / Path(artifact_path(spec.key, ".rrd")).name, name=spec.key)
+            recorder.log_ground_truth(world, scene)
+        result = run_episode(world, scene, spec.method, ATAPConfig.from_dict(spec.config),
+                             observers=[recorder] if recorder is not None else ())
+        if recorder is not None:
+            recorder.log_outcome(result)
         d = result.to_dict(with_trace=True)
     except Exception as e:  # noqa: BLE001
         row["timings"] = {"scene": t_scene, "episode": time.perf_counter() - t0}
         return error_row(spec, e, traceback_tail(), where="episode", row=row)
     finally:
+        if recorder is not None:
+            recorder.close()
         world.close()
     trace = d.pop("trace", [])
     timings = {"scene": t_scene, **{k: float(v) for k, v in d.pop("timings").items()},
                "episode": time.perf_counter() - t0}
+    if recorder is not None:
+        timings["rrd_logging"] = recorder.seconds
     row.update(gs=bool(d["gs"]), fgs=bool(d["fgs"]), steps=int(d["steps"]),
                failure_stage=d["failure_stage"], failure_reason=d["failure_reason"],
                affordance_visibility=float(d["affordance_visibility"]),
@@ -183,9 +200,9 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
     return row
 
 
-def artifact_path(key: str) -> str:
-    """Relative path of an episode's artifact JSON."""
-    return f"{EPISODES_DIR}/{key.replace('/', '__')}.json"
+def artifact_path(key: str, suffix: str = ".json") -> str:
+    """Relative path of an episode's artifact JSON (or, with ``suffix``, of another per-episode file)."""
+    return f"{EPISODES_DIR}/{key.replace('/', '__')}{suffix}"
 
 
 # ---------------------------------------------------------------------------------------- runner

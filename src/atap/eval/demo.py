@@ -20,19 +20,20 @@ def _project(ax, obs, points, color, label, s=2):
     ax.scatter(pix[inside, 1], pix[inside, 0], s=s, c=color, alpha=0.6, label=label)
 
 
-def _view_panel(ax, obs, hyps, weights, title):
+def _view_panel(ax, obs, hyps, title):
     ax.imshow(obs.rgb)
-    for k, (h, w) in enumerate(zip(hyps, weights)):
-        _project(ax, obs, h.affordance_points, HYP_COLORS[k % len(HYP_COLORS)], f"A^({k + 1}) w={w:.2f}")
+    for k, h in enumerate(hyps):
+        _project(ax, obs, h.affordance, HYP_COLORS[k % len(HYP_COLORS)], f"A^({k + 1}) w={h.w:.2f}")
     ax.set_title(title, fontsize=9)
     ax.axis("off")
     if hyps:
         ax.legend(fontsize=7, loc="lower right", markerscale=4)
 
 
-def save_report(result, world, scene, out_png: str) -> None:
-    """The demo figure: initial and chosen views with affordance hypotheses, the cloud with
-    hypotheses and verified points, the view-score sphere, and the executed grasp."""
+def save_report(result, snapshots: list, world, scene, out_png: str) -> None:
+    """The demo figure from the session's step snapshots (:mod:`atap.episode.snapshot`): initial and
+    last views with the affordance hypotheses, the cloud with hypotheses and verified points, the
+    view-score sphere of the last view step, and the executed grasp (third-person render)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -40,25 +41,21 @@ def save_report(result, world, scene, out_png: str) -> None:
 
     from atap.eval.scene_report import third_person_pose
 
-    session = result.session
-    state = session.state if session is not None else None
-    hyps = list(state.hypotheses) if state is not None else []
-    weights = list(state.weights) if state is not None else []
-    plan = session.last_plan if session is not None else None
+    last = snapshots[-1] if snapshots else None
+    hyps = last.hypotheses if last is not None else []
     fig = plt.figure(figsize=(20, 8))
-    frames = session.frames if session is not None else []
-    if frames:
-        _view_panel(fig.add_subplot(2, 4, 1), frames[0], hyps, weights, "initial view (final hypotheses projected)")
-        _view_panel(fig.add_subplot(2, 4, 2), frames[-1], hyps, weights, f"last chosen view (t={len(frames) - 1})")
+    if last is not None:
+        _view_panel(fig.add_subplot(2, 4, 1), snapshots[0].observation, hyps, "initial view (final hypotheses projected)")
+        _view_panel(fig.add_subplot(2, 4, 2), last.observation, hyps, f"last chosen view (t={last.t})")
     ax = fig.add_subplot(2, 4, 3, projection="3d")
-    if state is not None:
-        P = state.points
+    if last is not None:
+        P = last.target_points
         ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=1, c="0.5", alpha=0.4, label="observed target")
         for k, h in enumerate(hyps):
-            A = h.affordance_points
+            A = h.affordance
             ax.scatter(A[:, 0], A[:, 1], A[:, 2], s=1, c=HYP_COLORS[k % len(HYP_COLORS)], alpha=0.3, label=f"A^({k + 1})")
-        if plan is not None and plan.S and hyps:
-            V = hyps[plan.k_star].affordance_points[plan.S[plan.k_star]]
+        if hyps and hyps[last.k_star].verified.any():
+            V = hyps[last.k_star].affordance[hyps[last.k_star].verified]
             ax.scatter(V[:, 0], V[:, 1], V[:, 2], s=3, c="tab:green", label="verified A_ver")
         g = result.grasp.get("T_base_grasp")
         if g is not None:
@@ -67,18 +64,18 @@ def save_report(result, world, scene, out_png: str) -> None:
         ax.legend(fontsize=7)
     ax.set_title("target cloud, hypotheses, verified points", fontsize=9)
     ax = fig.add_subplot(2, 4, 4, projection="3d")
-    plan = session.last_view_plan if session is not None else None
-    if plan is not None and plan.candidates is not None and plan.scores is not None:
-        pos = plan.candidates[:, :3, 3]
+    scored = [s for s in snapshots if s.views is not None and s.views.chosen is not None]
+    if scored:
+        snap, views = scored[-1], scored[-1].views
+        pos = views.candidates[:, :3, 3]
         ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], s=8, c="0.8", label="infeasible")
-        fpos = pos[plan.scores["candidate_index"]]
-        sc = ax.scatter(fpos[:, 0], fpos[:, 1], fpos[:, 2], s=14, c=plan.scores["total"], cmap="viridis")
+        fpos = pos[views.feasible]
+        sc = ax.scatter(fpos[:, 0], fpos[:, 1], fpos[:, 2], s=14, c=views.total, cmap="viridis")
         fig.colorbar(sc, ax=ax, shrink=0.6, label="ΔH + q̄ − w_c c_move")
-        if plan.next_index is not None:
-            p = pos[plan.next_index]
-            ax.scatter([p[0]], [p[1]], [p[2]], s=80, c="red", marker="*", label="v*")
+        p = pos[views.chosen]
+        ax.scatter([p[0]], [p[1]], [p[2]], s=80, c="red", marker="*", label="v*")
         ax.legend(fontsize=7)
-        ax.set_title(f"view scores at the last view step (t={plan.t})", fontsize=9)
+        ax.set_title(f"view scores at the last view step (t={snap.t})", fontsize=9)
     else:
         ax.set_title("view scores: no view was scored (terminated at t=0)", fontsize=9)
     ax = fig.add_subplot(2, 4, 5)
@@ -105,11 +102,18 @@ def save_report(result, world, scene, out_png: str) -> None:
     plt.close(fig)
 
 
-def run_demo(task: str, seed: int, out: str, method: str = "atap", instruction: str | None = None):
-    """Sample the scene, run one episode with progress printout, write result.json and report.png."""
+def run_demo(task: str, seed: int, out: str, method: str = "atap", instruction: str | None = None,
+             rrd: str | None = None):
+    """Sample the scene, run one episode with progress printout, write result.json and report.png
+    (and, with ``rrd``, a rerun recording of every step: :mod:`atap.eval.viewer`)."""
     from atap.episode.sim_episode import run_episode
     from atap.sim.scenes import sample_scene
 
+    recorder, snapshots = None, []
+    if rrd:
+        from atap.eval.viewer import RerunRecorder
+
+        recorder = RerunRecorder(rrd, name=f"{task}-{seed}-{method}")
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -118,16 +122,28 @@ def run_demo(task: str, seed: int, out: str, method: str = "atap", instruction: 
     print(f"[atap demo] scene ready in {time.perf_counter() - t0:.1f}s: o_aff={scene.o_aff:.2f} ({scene.o_aff_bin}), "
           f"{len(scene.clutter_ids)} clutter objects", flush=True)
     try:
+        if recorder is not None:
+            recorder.log_ground_truth(world, scene)
+        t_episode = time.perf_counter()
         result = run_episode(world, scene, method, instruction=instruction,
-                             progress=lambda msg: print(f"[atap demo] {msg}", flush=True))
+                             progress=lambda msg: print(f"[atap demo] {msg}", flush=True),
+                             observers=[snapshots.append] + ([recorder] if recorder is not None else []))
+        t_episode = time.perf_counter() - t_episode
         print(f"[atap demo] {result.steps} views, grasp: {result.grasp.get('affordance_source')} affordance, "
               f"Q={result.grasp.get('Q', 0):.3f} -> GS={result.gs} FGS={result.fgs} "
               f"({result.execution.get('reason', result.failure_reason)})", flush=True)
         with open(outdir / "result.json", "w") as f:
             json.dump(result.to_dict(), f, indent=1, default=str)
-        save_report(result, world, scene, str(outdir / "report.png"))
-        print(f"[atap demo] wrote {outdir / 'report.png'} and {outdir / 'result.json'} "
-              f"({time.perf_counter() - t0:.1f}s total)", flush=True)
+        save_report(result, snapshots, world, scene, str(outdir / "report.png"))
+        timing = f"episode {t_episode:.1f}s, {time.perf_counter() - t0:.1f}s total"
+        if recorder is not None:
+            recorder.log_outcome(result)
+            recorder.close()
+            timing += (f"; rerun logging {recorder.seconds:.2f}s over {recorder.n_steps} steps "
+                       f"({100 * recorder.seconds / max(t_episode, 1e-9):.1f}% of the episode) -> {rrd}")
+        print(f"[atap demo] wrote {outdir / 'report.png'} and {outdir / 'result.json'} ({timing})", flush=True)
         return result
     finally:
+        if recorder is not None:
+            recorder.close()
         world.close()
