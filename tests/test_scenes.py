@@ -12,11 +12,12 @@ from atap.errors import ConfigError
 from atap.geometry.transforms import apply, make_T
 from atap.sim import layout
 from atap.sim.grasp_exec import execute_grasp
+from atap.sim.gt_grasps import gt_affordance_grasps
 from atap.sim.gt_visibility import o_aff_bin, occlusion_o_aff
 from atap.sim.model import ObjectModel, Part
 from atap.sim.objects import make_mug
-from atap.sim.scenes import (OCCLUSION_MODES, TASKS, SceneConfig, _draw_mode, gt_affordance_grasps,
-                             make_cake_stand, sample_scene)
+from atap.sim.scene_types import OCCLUSION_MODES, TASKS, SceneConfig
+from atap.sim.scenes import _draw_mode, make_cake_stand, sample_scene
 from atap.sim.world import World
 
 TASK_SEEDS = {"mug-pour": 3, "knife-cut": 1, "scissors-cut": 2}

@@ -108,7 +108,7 @@ def _grasp_aware(config: ATAPConfig, robot, world, scene) -> ATAP:
 
 def _gt_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
     """Bound "gt-grasp" (EXPLICITLY ORACLE, reads simulator GT): no perception and no views; executes
-    the best GT-planned on-affordance grasp of the scene (``atap.sim.scenes.gt_affordance_grasps``,
+    the best GT-planned on-affordance grasp of the scene (``atap.sim.gt_grasps.gt_affordance_grasps``,
     GT meshes, verified with the execution settings). The ceiling the world allows."""
     raise ConfigError("gt-grasp runs no session: run it with atap.episode.sim_episode.run_episode")
 

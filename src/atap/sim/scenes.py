@@ -28,14 +28,12 @@ the same mode, so the modes' shares do not depend on which scenes happen to be r
 
 Rejection (``Scene.rejected`` counts the reasons): anything left moving or off the table after
 settling, the target not visible in the initial view, or no collision-free, reachable grasp on the
-GT affordance (:func:`gt_affordance_grasps`, GT meshes, as active_grasp does). Every random draw
-of attempt ``a`` comes from ``numpy.random.default_rng([seed, a])``, so a seed always gives the
-same scene.
+GT affordance (:func:`~atap.sim.gt_grasps.gt_affordance_grasps`, GT meshes, as active_grasp does).
+Every random draw of attempt ``a`` comes from ``numpy.random.default_rng([seed, a])``, so a seed
+always gives the same scene.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
@@ -43,126 +41,15 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from atap.errors import ConfigError
-from atap.geometry.transforms import apply, invert, make_T
-from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
+from atap.geometry.transforms import apply, make_T
 from atap.sim import layout
-from atap.sim.gt_visibility import o_aff_bin, occlusion_o_aff
+from atap.sim.gt_grasps import gt_affordance_grasps
+from atap.sim.gt_visibility import occlusion_o_aff
 from atap.sim.model import ObjectModel, Part
 from atap.sim.objects import make_bottle, make_clutter, make_target
+from atap.sim.occlusion import hidden_by, ray_xy_at, reference_visible, shadows
+from atap.sim.scene_types import TASKS, Scene, SceneConfig, TaskDef
 from atap.sim.world import World, WorldConfig
-
-
-@dataclass(frozen=True)
-class TaskDef:
-    """A benchmark task: the target category, its affordance part and a canonical instruction."""
-
-    task_id: str
-    category: str
-    affordance: str
-    instruction: str
-
-
-TASKS: dict[str, TaskDef] = {
-    "mug-pour": TaskDef("mug-pour", "mug", "handle", "pour some water"),
-    "knife-cut": TaskDef("knife-cut", "knife", "handle", "cut the bread"),
-    "scissors-cut": TaskDef("scissors-cut", "scissors", "loop", "cut the paper"),
-}
-
-OCCLUSION_MODES = ("none", "stand", "pose", "boxes")   #: see the module docstring
-
-
-def _default_mode_weights() -> dict[str, dict[str, float]]:
-    return {
-        "mug": {"none": 0.30, "stand": 0.35, "pose": 0.15, "boxes": 0.20},
-        "knife": {"none": 0.30, "stand": 0.55, "boxes": 0.15},
-        "scissors": {"none": 0.30, "stand": 0.55, "boxes": 0.15},
-    }
-
-
-@dataclass(frozen=True)
-class SceneConfig:
-    """How scenes are drawn."""
-
-    n_clutter: tuple[int, int] = (4, 8)
-    """Inclusive range of the number of clutter objects (occluders included)."""
-    mode_weights: dict = field(default_factory=_default_mode_weights)
-    """Target category -> {occlusion mode: probability} (normalised; modes in OCCLUSION_MODES, "pose"
-    only for mugs). A category not listed uses {"none": 0.5, "boxes": 0.5}."""
-    n_box_occluders: tuple[int, int] = (1, 2)
-    """Inclusive range of tall boxes / bottles placed next to the affordance in the "boxes" mode."""
-    p_mug_on_side: float = 0.25
-    """Probability that a mug lies on its side in the "boxes" mode (0.5 in "pose", 0 otherwise)."""
-    stand_height: tuple[float, float] = (0.12, 0.18)
-    """Range of the cake stand's plate height (m); raised to clear the target's top by >= 3 cm."""
-    stand_radius: tuple[float, float] = (0.08, 0.11)
-    """Range of the cake stand's plate radius (m)."""
-    stand_cover: tuple[float, float] = (0.4, 1.0)
-    """The stand is placed to hide between c and c + 0.15 of the affordance points the initial camera
-    would see (o_aff's V_ref), c drawn from this range (stands give moderate as well as high o_aff)."""
-    keep_out: float = 0.06
-    """Non-occluding clutter keeps its footprint this far (m, xy) from the GT affordance."""
-    min_target_pixels: int = 150
-    """The target must cover at least this many pixels of the initial view."""
-    check_solvable: bool = True
-    """Reject scenes without a collision-free, reachable grasp on the GT affordance."""
-    max_attempts: int = 25
-    """Attempts (each a fresh draw, same occlusion mode) before giving up with an error."""
-    settle_steps: int = 1500
-    """Maximum physics steps to let the scene come to rest."""
-
-    def __post_init__(self):
-        lo, hi = self.n_clutter
-        if not 0 <= lo <= hi:
-            raise ConfigError(f"n_clutter={self.n_clutter}: need 0 <= low <= high")
-        lo, hi = self.n_box_occluders
-        if not 1 <= lo <= hi:
-            raise ConfigError(f"n_box_occluders={self.n_box_occluders}: need 1 <= low <= high")
-        if not 0.0 <= self.p_mug_on_side <= 1.0:
-            raise ConfigError("p_mug_on_side must lie in [0, 1]")
-        for cat, w in self.mode_weights.items():
-            bad = set(w) - set(OCCLUSION_MODES)
-            if bad or any(v < 0 for v in w.values()) or sum(w.values()) <= 0:
-                raise ConfigError(f"mode_weights[{cat!r}]={w}: need non-negative weights (positive sum) over "
-                                  f"{OCCLUSION_MODES}")
-            if cat != "mug" and w.get("pose", 0) > 0:
-                raise ConfigError(f"mode_weights[{cat!r}]: the 'pose' mode exists for mugs only")
-        if self.max_attempts < 1:
-            raise ConfigError("max_attempts must be >= 1")
-
-    def weights_for(self, category: str) -> dict[str, float]:
-        """Normalised {mode: probability} of a target category."""
-        w = self.mode_weights.get(category, {"none": 0.5, "boxes": 0.5})
-        total = float(sum(w.values()))
-        return {m: float(w[m]) / total for m in OCCLUSION_MODES if w.get(m, 0) > 0}
-
-
-@dataclass
-class Scene:
-    """What was sampled: ids, the target's model and GT, and the initial occlusion o_aff."""
-
-    task: TaskDef
-    seed: int
-    attempt: int
-    target_id: int
-    clutter_ids: list[int]
-    support_id: int | None
-    o_aff: float
-    occluded_mode: bool
-    rejected: dict[str, int] = field(default_factory=dict)
-    mode: str = "none"
-    """Occlusion mode of the draw (OCCLUSION_MODES)."""
-    occluder_ids: list[int] = field(default_factory=list)
-    """The clutter placed to occlude the affordance (stand, boxes); a subset of clutter_ids."""
-
-    @property
-    def o_aff_bin(self) -> str:
-        return o_aff_bin(self.o_aff)
-
-    def summary(self) -> dict:
-        """JSON-able summary."""
-        return {"task": self.task.task_id, "seed": self.seed, "attempt": self.attempt, "o_aff": round(self.o_aff, 4),
-                "o_aff_bin": self.o_aff_bin, "mode": self.mode, "n_clutter": len(self.clutter_ids),
-                "occluded_mode": self.occluded_mode, "rejected": dict(self.rejected)}
 
 
 class SceneRejected(Exception):
@@ -342,31 +229,6 @@ def _camera_eye() -> np.ndarray:
     return np.asarray(layout.INITIAL_CAMERA_EYE, float)
 
 
-def _ray_xy_at(points: np.ndarray, z: float, eye: np.ndarray) -> np.ndarray:
-    """(N, 2) where the segments eye → points (N, 3) cross height z (points below z < eye z)."""
-    s = (eye[2] - z) / np.maximum(eye[2] - points[:, 2], 1e-6)
-    return eye[:2] + s[:, None] * (points[:, :2] - eye[:2])
-
-
-def _shadows(xy: np.ndarray, r: float, height: float, aff: np.ndarray, eye: np.ndarray) -> bool:
-    """Could a solid of footprint disc (xy, r) and ``height`` hide any of the points aff (N, 3)
-    from the eye? (Tests the sight lines at 8 heights from the points up to ``height``.)"""
-    for z in np.linspace(0.0, height, 8):
-        below = aff[:, 2] < z
-        if below.any() and np.min(np.linalg.norm(_ray_xy_at(aff[below], z, eye) - xy, axis=1)) < r + 0.01:
-            return True
-    return False
-
-
-def _reference_visible(world: World, target_id: int) -> np.ndarray:
-    """(M,) bool: GT affordance points seen by the initial camera with the affordance rendered alone
-    (o_aff's V_ref set)."""
-    from atap.sim.gt_visibility import _affordance_scene, visible_points
-
-    return visible_points(world.affordance_points_world(target_id), _affordance_scene(world, target_id),
-                          world.camera_pose(), world.K, (world.cfg.height, world.cfg.width))
-
-
 def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer: _Placer,
                  cfg: SceneConfig) -> int:
     """A cake stand whose plate hides a drawn share of the affordance (of its V_ref points) from the
@@ -374,7 +236,7 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
     target. Raises SceneRejected("stand_unplaceable") when no such spot is found."""
     eye = world.camera_pose()[:3, 3]
     aff = world.affordance_points_world(target_id)
-    ref = aff[_reference_visible(world, target_id)]
+    ref = aff[reference_visible(world, target_id)]
     tm = world.model(target_id)
     T_tgt = world.object_pose(target_id)
     tgt = apply(T_tgt, tm.mesh.vertices)
@@ -387,12 +249,12 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
     if len(ref) == 0:
         raise SceneRejected("stand_unplaceable")
     c_aff = aff.mean(axis=0)
-    aff_at_plate = _ray_xy_at(ref, h, eye)             # sight lines of the affordance at the plate's height
+    aff_at_plate = ray_xy_at(ref, h, eye)              # sight lines of the affordance at the plate's height
     body = [p.visual for p in tm.parts if not p.is_affordance] or [tm.mesh]
     sample = apply(T_tgt, trimesh.sample.sample_surface(trimesh.util.concatenate(body), 400, seed=0)[0])
-    tgt_at_plate = _ray_xy_at(sample[sample[:, 2] < h], h, eye)   # the rest of the target, seen past the plate
+    tgt_at_plate = ray_xy_at(sample[sample[:, 2] < h], h, eye)   # the rest of the target, seen past the plate
     whole = apply(T_tgt, trimesh.sample.sample_surface(tm.mesh, 400, seed=1)[0])
-    whole_at_plate = _ray_xy_at(whole[whole[:, 2] < h], h, eye)
+    whole_at_plate = ray_xy_at(whole[whole[:, 2] < h], h, eye)
     pixels = int(np.sum(world.render(world.camera_pose()).sim.segmentation == target_id))
     heading = c_aff[:2] - tgt[:, :2].mean(axis=0)      # target centre → affordance: the hand's way in
     heading = heading / max(np.linalg.norm(heading), 1e-6)
@@ -412,20 +274,11 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
         if seen < 0.15 or seen_px < 1.1 * cfg.min_target_pixels:    # the target must stay recognisable
             continue
         T = make_T(t=np.r_[centre, 0.001])
-        hidden = float(np.mean(_hidden(ref, model, T, eye)))
+        hidden = float(np.mean(hidden_by(ref, model, T, eye)))
         if want <= hidden <= want + 0.15:
             placer.add(centre, rb)
             return world.add_object(model, T)
     raise SceneRejected("stand_unplaceable")
-
-
-def _hidden(points: np.ndarray, model: ObjectModel, T: np.ndarray, eye: np.ndarray) -> np.ndarray:
-    """(N,) bool: the sight line eye → point is blocked by ``model`` at pose T (GT mesh ray cast)."""
-    from atap.geometry.raycast import RayScene
-
-    scene = RayScene()
-    scene.add_mesh(apply(T, model.mesh.vertices), model.mesh.faces)
-    return ~scene.unoccluded(points, eye, tol=0.003)
 
 
 def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator, placer: _Placer,
@@ -453,7 +306,7 @@ def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator,
                 xy = c + d * (r + step)
                 if placer.free(xy, r, margin=0.006) and aff_xy.query(xy)[0] >= r + gap:
                     T = _rest_on(m, R, xy, 0.0)
-                    gain = int(np.sum(_hidden(aff, m, T, eye) & ~hidden))
+                    gain = int(np.sum(hidden_by(aff, m, T, eye) & ~hidden))
                     if best is None or gain > best[0]:
                         best = (gain, T, xy, r)
                     break
@@ -461,7 +314,7 @@ def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator,
             continue
         gain, T, xy, r = best
         placer.add(xy, r)
-        hidden |= _hidden(aff, m, T, eye)
+        hidden |= hidden_by(aff, m, T, eye)
         ids.append(world.add_object(m, T))
     return ids
 
@@ -486,110 +339,12 @@ def _place_clutter(world: World, models, n_wanted: int, target_id: int,
             xy = rng.uniform(lo, hi)
             if tree.query(xy)[0] < r + keep_out or not placer.free(xy, r):
                 continue
-            if _shadows(xy, r, height, aff, eye):
+            if shadows(xy, r, height, aff, eye):
                 continue
             placer.add(xy, r)
             ids.append(world.add_object(m, _rest_on(m, R, xy, 0.0)))
             break
     return ids
-
-
-# ============================================================================ GT grasps
-def _surface_points(world: World, body: int, n: int, seed: int) -> np.ndarray:
-    mesh = world.model(body).mesh
-    pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
-    return apply(world.object_pose(body), np.asarray(pts))
-
-
-def _diverse(grasps: list, min_dist: float = 0.008, min_angle_deg: float = 25.0) -> list:
-    """Grasps in the given (quality) order, skipping near-duplicates of an earlier one (centre closer
-    than min_dist and approach within min_angle_deg)."""
-    out, cos_lim = [], np.cos(np.deg2rad(min_angle_deg))
-    for g in grasps:
-        if all(np.linalg.norm(g.center - h.center) >= min_dist or float(g.approach @ h.approach) < cos_lim
-               for h in out):
-            out.append(g)
-    return out
-
-
-#: Finger width (m) of the hand model behind the GT grasp proposals: the sim Panda finger's extent
-#: across the pad over its last 1.5 cm (1.8–2.1 cm), where it enters a loop. The default planning
-#: model (atap.grasping.gripper.PANDA_HAND) is wider (2.4 cm, the finger's base) plus 2 mm padding:
-#: conservative for noisy clouds, but it can never put a finger through a scissors loop.
-GT_FINGER_WIDTH = 0.020
-
-
-def _grasp_pose_clear(world: World, target_id: int, T_hand: np.ndarray, opening: float) -> bool:
-    """IK at the hand pose with the fingers opened to ``opening``: no arm / hand link within the
-    world's arm clearance of the table or another object, and no link penetrating the target by more
-    than 1 mm (the fingers may pass close to it, e.g. through a loop). Joint state is restored."""
-    res = world.solve_hand_pose(T_hand, finger_width=opening, exclude=(target_id,), pos_tol=0.004,
-                                ang_tol_deg=2.0)
-    if not res.ok:
-        return False
-    panda = world.panda
-    saved = panda.snapshot()
-    try:
-        panda.reset_fingers(opening)
-        panda.reset_arm(np.array(res.joints))
-        pts = world.client.getClosestPoints(panda.body, target_id, 0.0)
-        return all(pt[8] >= -0.001 for pt in pts)
-    finally:
-        panda.restore(saved)
-
-
-def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25,
-                         max_feasible: int | None = None) -> list:
-    """Grasps on the GT affordance that the simulated Panda can execute (GT meshes; evaluation /
-    oracle only — the scene sampler's solvability check).
-
-    Proposals: antipodal grasps (:class:`~atap.grasping.antipodal.AntipodalGraspGenerator`, default
-    config but no collision padding and the finger width GT_FINGER_WIDTH) on GT surface samples of
-    the target; the samples within 4 cm of the GT affordance are its target cloud, the rest of the
-    target, the other objects and the table its collision cloud. Kept: both contacts on the GT
-    affordance (within 4 mm of a GT affordance point), the centre within 1.5 cm of it. Verified in
-    the simulator with execute_grasp's settings (GraspExecConfig defaults): at the grasp pose, with
-    the fingers opened as execution opens them (planned width + open_margin), the hand is reachable
-    and clear of everything (see :func:`_grasp_pose_clear`), and
-    :func:`~atap.sim.grasp_exec.check_grasp_motion` finds the pre-grasp, approach and lift paths.
-    Up to ``max_checked`` proposals (best quality first, near-duplicates skipped) are verified;
-    stops after ``max_feasible`` feasible ones (None: all checked). Returns the feasible
-    GraspCandidates.
-    """
-    from dataclasses import replace
-
-    from atap.grasping.antipodal import AntipodalGraspGenerator
-    from atap.grasping.config import AntipodalConfig
-    from atap.grasping.gripper import PANDA_HAND
-    from atap.sim.grasp_exec import GraspExecConfig, check_grasp_motion
-
-    exec_cfg = GraspExecConfig()
-    target = _surface_points(world, target_id, 4000, seed)
-    aff_pts = world.affordance_points_world(target_id)
-    aff = cKDTree(aff_pts)
-    near = aff.query(target)[0] <= 0.04
-    if near.sum() < 30:
-        return []
-    others = [b for b in world.object_ids if b != target_id]
-    scene = [target[~near]] + [_surface_points(world, b, 1500, seed) for b in others]
-    c = aff_pts.mean(axis=0)
-    gx, gy = np.meshgrid(np.linspace(-0.2, 0.2, 41), np.linspace(-0.2, 0.2, 41))
-    scene.append(np.stack([gx.ravel() + c[0], gy.ravel() + c[1], np.zeros(gx.size)], axis=1))
-    generator = AntipodalGraspGenerator(AntipodalConfig(collision_padding=0.0),
-                                        hand=replace(PANDA_HAND, finger_width=GT_FINGER_WIDTH))
-    grasps = generator.generate(target[near], np.concatenate(scene), np.random.default_rng(seed))
-    on_aff = [g for g in grasps if g.contacts is not None and aff.query(g.center)[0] <= 0.015
-              and np.all(aff.query(g.contacts)[0] <= 0.004)]
-    feasible = []
-    for g in _diverse(on_aff)[:max_checked]:
-        opening = min(g.width + exec_cfg.open_margin, PANDA_MAX_OPENING)
-        if not _grasp_pose_clear(world, target_id, g.T_base_grasp @ invert(T_HAND_GRASP), opening):
-            continue
-        if check_grasp_motion(world, g.T_base_grasp, g.width, exec_cfg).ok:
-            feasible.append(g)
-            if max_feasible is not None and len(feasible) >= max_feasible:
-                break
-    return feasible
 
 
 # ============================================================================ sampling

@@ -1,0 +1,122 @@
+"""The benchmark tasks and the scene sampler's config and result types (:mod:`atap.sim.scenes` draws the
+scenes; its module docstring describes the occlusion modes)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from atap.errors import ConfigError
+from atap.sim.gt_visibility import o_aff_bin
+
+
+@dataclass(frozen=True)
+class TaskDef:
+    """A benchmark task: the target category, its affordance part and a canonical instruction."""
+
+    task_id: str
+    category: str
+    affordance: str
+    instruction: str
+
+
+TASKS: dict[str, TaskDef] = {
+    "mug-pour": TaskDef("mug-pour", "mug", "handle", "pour some water"),
+    "knife-cut": TaskDef("knife-cut", "knife", "handle", "cut the bread"),
+    "scissors-cut": TaskDef("scissors-cut", "scissors", "loop", "cut the paper"),
+}
+
+OCCLUSION_MODES = ("none", "stand", "pose", "boxes")   #: see the atap.sim.scenes module docstring
+
+
+def _default_mode_weights() -> dict[str, dict[str, float]]:
+    return {
+        "mug": {"none": 0.30, "stand": 0.35, "pose": 0.15, "boxes": 0.20},
+        "knife": {"none": 0.30, "stand": 0.55, "boxes": 0.15},
+        "scissors": {"none": 0.30, "stand": 0.55, "boxes": 0.15},
+    }
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """How scenes are drawn."""
+
+    n_clutter: tuple[int, int] = (4, 8)
+    """Inclusive range of the number of clutter objects (occluders included)."""
+    mode_weights: dict = field(default_factory=_default_mode_weights)
+    """Target category -> {occlusion mode: probability} (normalised; modes in OCCLUSION_MODES, "pose"
+    only for mugs). A category not listed uses {"none": 0.5, "boxes": 0.5}."""
+    n_box_occluders: tuple[int, int] = (1, 2)
+    """Inclusive range of tall boxes / bottles placed next to the affordance in the "boxes" mode."""
+    p_mug_on_side: float = 0.25
+    """Probability that a mug lies on its side in the "boxes" mode (0.5 in "pose", 0 otherwise)."""
+    stand_height: tuple[float, float] = (0.12, 0.18)
+    """Range of the cake stand's plate height (m); raised to clear the target's top by >= 3 cm."""
+    stand_radius: tuple[float, float] = (0.08, 0.11)
+    """Range of the cake stand's plate radius (m)."""
+    stand_cover: tuple[float, float] = (0.4, 1.0)
+    """The stand is placed to hide between c and c + 0.15 of the affordance points the initial camera
+    would see (o_aff's V_ref), c drawn from this range (stands give moderate as well as high o_aff)."""
+    keep_out: float = 0.06
+    """Non-occluding clutter keeps its footprint this far (m, xy) from the GT affordance."""
+    min_target_pixels: int = 150
+    """The target must cover at least this many pixels of the initial view."""
+    check_solvable: bool = True
+    """Reject scenes without a collision-free, reachable grasp on the GT affordance."""
+    max_attempts: int = 25
+    """Attempts (each a fresh draw, same occlusion mode) before giving up with an error."""
+    settle_steps: int = 1500
+    """Maximum physics steps to let the scene come to rest."""
+
+    def __post_init__(self):
+        lo, hi = self.n_clutter
+        if not 0 <= lo <= hi:
+            raise ConfigError(f"n_clutter={self.n_clutter}: need 0 <= low <= high")
+        lo, hi = self.n_box_occluders
+        if not 1 <= lo <= hi:
+            raise ConfigError(f"n_box_occluders={self.n_box_occluders}: need 1 <= low <= high")
+        if not 0.0 <= self.p_mug_on_side <= 1.0:
+            raise ConfigError("p_mug_on_side must lie in [0, 1]")
+        for cat, w in self.mode_weights.items():
+            bad = set(w) - set(OCCLUSION_MODES)
+            if bad or any(v < 0 for v in w.values()) or sum(w.values()) <= 0:
+                raise ConfigError(f"mode_weights[{cat!r}]={w}: need non-negative weights (positive sum) over "
+                                  f"{OCCLUSION_MODES}")
+            if cat != "mug" and w.get("pose", 0) > 0:
+                raise ConfigError(f"mode_weights[{cat!r}]: the 'pose' mode exists for mugs only")
+        if self.max_attempts < 1:
+            raise ConfigError("max_attempts must be >= 1")
+
+    def weights_for(self, category: str) -> dict[str, float]:
+        """Normalised {mode: probability} of a target category."""
+        w = self.mode_weights.get(category, {"none": 0.5, "boxes": 0.5})
+        total = float(sum(w.values()))
+        return {m: float(w[m]) / total for m in OCCLUSION_MODES if w.get(m, 0) > 0}
+
+
+@dataclass
+class Scene:
+    """What was sampled: ids, the target's model and GT, and the initial occlusion o_aff."""
+
+    task: TaskDef
+    seed: int
+    attempt: int
+    target_id: int
+    clutter_ids: list[int]
+    support_id: int | None
+    o_aff: float
+    occluded_mode: bool
+    rejected: dict[str, int] = field(default_factory=dict)
+    mode: str = "none"
+    """Occlusion mode of the draw (OCCLUSION_MODES)."""
+    occluder_ids: list[int] = field(default_factory=list)
+    """The clutter placed to occlude the affordance (stand, boxes); a subset of clutter_ids."""
+
+    @property
+    def o_aff_bin(self) -> str:
+        return o_aff_bin(self.o_aff)
+
+    def summary(self) -> dict:
+        """JSON-able summary."""
+        return {"task": self.task.task_id, "seed": self.seed, "attempt": self.attempt, "o_aff": round(self.o_aff, 4),
+                "o_aff_bin": self.o_aff_bin, "mode": self.mode, "n_clutter": len(self.clutter_ids),
+                "occluded_mode": self.occluded_mode, "rejected": dict(self.rejected)}
