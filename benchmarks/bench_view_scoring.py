@@ -27,6 +27,7 @@ from atap.planning import (
     select_next_best_view,
     view_candidates,
 )
+from atap.planning.policy import PlanContext
 from atap.robot import ReachResult
 
 
@@ -111,7 +112,8 @@ def main() -> None:
     view_scoring(), cast_only()                                     # warm-up
     (t_score, t_score_min), (t_cast, t_cast_min) = interleaved_times([view_scoring, cast_only], args.repeat)
     planner = ViewPlanner(cfg)
-    dec = planner.plan(hyps, w, [_blank_frame(K, shape, T_cur)], boxes, centroid, AllReachable(), t=0)
+    dec = planner.plan(PlanContext(hypotheses=hyps, weights=w, frames=[_blank_frame(K, shape, T_cur)], boxes=boxes,
+                                   target_centroid=centroid, checker=AllReachable(), t=0))
     j, scores = view_scoring()
     print(f"scene: K={len(hyps)} hypotheses x {len(hyps[0].affordance_points)} affordance points, "
           f"{len(boxes)} boxes, mesh {len(comp.mesh_faces)} faces, |V|={len(cands)}, image {args.width}x{args.height}")

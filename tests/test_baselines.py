@@ -25,8 +25,15 @@ from atap.perception.types import Completion, Hypothesis
 from atap.planning.baselines import (REASON_FIXED_VIEW, REASON_UNOCCLUDED, SOURCE_GROUNDED, SOURCE_VISIBLE_AFFORDANCE,
                                      SOURCE_VISIBLE_TARGET, FixedViewPlanner, SemanticNBVPlanner, ground_affordance)
 from atap.planning.config import PlannerConfig
+from atap.planning.policy import PlanContext
 from atap.planning.recon import ReconConfig, information_gain, integrate_tsdf
 from synthetic import orbit_pose, render
+
+
+def ctx(hypotheses, weights, frames, boxes, centroid, checker, t=0, state=None) -> PlanContext:
+    """The PlanContext of a baseline's inputs; ``state.points`` is the observed target cloud."""
+    return PlanContext(hypotheses=hypotheses, weights=weights, frames=frames, boxes=boxes, target_centroid=centroid,
+                       checker=checker, t=t, target_points=state.points)
 
 TASKS = ("mug-pour", "knife-cut", "scissors-cut")
 SCENE_SEEDS = {"mug-pour": 1, "knife-cut": 1, "scissors-cut": 1}   # mug / knife seed 1: cake-stand occlusion
@@ -168,10 +175,10 @@ def test_fixed_view_grasps_on_visible_affordance_or_falls_back():
     state = SimpleNamespace(points=observed_points(f))
     planner = FixedViewPlanner(PlannerConfig(T=0))
     for face, source in (((0, -1.0), SOURCE_VISIBLE_AFFORDANCE), ((0, 1.0), SOURCE_VISIBLE_TARGET)):
-        dec = planner.plan([box_hypothesis(face)], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state)
+        dec = planner.plan(ctx([box_hypothesis(face)], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state))
         assert dec.terminate and dec.reason == REASON_FIXED_VIEW and dec.next_view is None
-        assert dec.grasp_affordance[1] == source
-        assert (len(dec.grasp_affordance[0]) > 0) == (source == SOURCE_VISIBLE_AFFORDANCE)
+        assert dec.grasp_affordance.source == source
+        assert (len(dec.grasp_affordance.points) > 0) == (source == SOURCE_VISIBLE_AFFORDANCE)
 
 
 # ---------------------------------------------------------------------------------------------- semantic-nbv
@@ -191,17 +198,17 @@ def test_semantic_nbv_stops_when_the_target_is_unoccluded_whatever_the_affordanc
     state = SimpleNamespace(points=observed_points(f))
     planner = SemanticNBVPlanner(PlannerConfig())
     for face, source in (((0, -1.0), SOURCE_GROUNDED), ((0, 1.0), SOURCE_VISIBLE_TARGET)):
-        dec = planner.plan([box_hypothesis(face)], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state)
+        dec = planner.plan(ctx([box_hypothesis(face)], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state))
         assert dec.terminate and dec.reason == REASON_UNOCCLUDED and dec.t == 0, dec.message
-        assert dec.grasp_affordance[1] == source
+        assert dec.grasp_affordance.source == source
 
 
 def test_semantic_nbv_moves_while_the_target_is_partly_occluded():
     """Half the target hidden in the current view: semantic-nbv moves, even with the affordance in sight."""
     f = occluded(side_frame(np.pi), 0.5)
     state = SimpleNamespace(points=observed_points(f))
-    dec = SemanticNBVPlanner(PlannerConfig()).plan([box_hypothesis((0, -1.0))], np.ones(1), [f.obs], [], BOX_C,
-                                                   AnyPose(), 0, state=state)
+    dec = SemanticNBVPlanner(PlannerConfig()).plan(ctx([box_hypothesis((0, -1.0))], np.ones(1), [f.obs], [], BOX_C,
+                                                   AnyPose(), 0, state=state))
     assert not dec.terminate and dec.next_view is not None
     assert dec.chosen_scores()["target_occlusion"] > 0.3
 
@@ -210,16 +217,16 @@ def test_semantic_nbv_looks_for_unseen_target_surface_when_affordance_hidden():
     f = occluded(side_frame(np.pi), 0.5)
     state = SimpleNamespace(points=observed_points(f))
     planner = SemanticNBVPlanner(PlannerConfig())
-    dec = planner.plan([box_hypothesis((0, 1.0))], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state)
+    dec = planner.plan(ctx([box_hypothesis((0, 1.0))], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 0, state=state))
     assert not dec.terminate and dec.next_view is not None
     chosen = dec.chosen_scores()
     assert chosen["q_sem"] > 0 and chosen["new_visible"] > 0
     # without the motion cost, the chosen view looks from the unseen (+x) half, not the side already observed
-    dec0 = SemanticNBVPlanner(PlannerConfig(w_c=0.0)).plan([box_hypothesis((0, 1.0))], np.ones(1), [f.obs], [],
-                                                           BOX_C, AnyPose(), 0, state=state)
+    dec0 = SemanticNBVPlanner(PlannerConfig(w_c=0.0)).plan(ctx([box_hypothesis((0, 1.0))], np.ones(1), [f.obs], [],
+                                                           BOX_C, AnyPose(), 0, state=state))
     assert dec0.next_view[0, 3] > BOX_C[0]
     assert dec0.chosen_scores()["new_visible"] > chosen["new_visible"]
-    dec_budget = planner.plan([box_hypothesis((0, 1.0))], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 5, state=state)
+    dec_budget = planner.plan(ctx([box_hypothesis((0, 1.0))], np.ones(1), [f.obs], [], BOX_C, AnyPose(), 5, state=state))
     assert dec_budget.terminate and dec_budget.reason == "budget"
 
 

@@ -14,7 +14,7 @@ from atap.grasping.types import GraspCandidate
 from atap.planning.candidates import view_candidates
 from atap.planning.config import PlannerConfig
 from atap.perception.types import Box
-from atap.planning.nbv import PlanDecision
+from atap.planning.policy import PlanDecision
 from synthetic import orbit_pose, render
 
 C = np.array([0.45, 0.0, 0.04])

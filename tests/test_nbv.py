@@ -10,6 +10,7 @@ from atap.geometry.camera import intrinsics_from_fov, project_to_pixels
 from atap.geometry.raycast import RayScene
 from atap.geometry.transforms import look_at, make_T, rotation_angle
 from atap.observation import Observation
+from atap.perception.registration import hypothesis_entropy
 from atap.perception.types import Box, Completion, Hypothesis
 from atap.planning import (
     PlannerConfig,
@@ -18,7 +19,6 @@ from atap.planning import (
     build_occlusion_scene,
     conditional_weights,
     disambiguation_gain,
-    entropy,
     expected_posterior_entropy,
     expected_verification_gain,
     motion_cost,
@@ -30,7 +30,14 @@ from atap.planning import (
     unverified_ratio,
     visible,
 )
+from atap.planning.policy import PlanContext
 from atap.robot import ReachResult
+
+
+def ctx(hypotheses, weights, frames, boxes, centroid, checker, t=0, **kw) -> PlanContext:
+    """The PlanContext of the planner's inputs (the session builds it from the perception state)."""
+    return PlanContext(hypotheses=hypotheses, weights=weights, frames=frames, boxes=boxes, target_centroid=centroid,
+                       checker=checker, t=t, **kw)
 
 LN2 = np.log(2.0)
 EPS = 1e-6
@@ -81,7 +88,7 @@ def test_clipping_at_q_bar_zero_and_one():
     np.testing.assert_allclose(wm[:, 0], w / (1 - EPS), rtol=1e-12)
     H_hat = expected_posterior_entropy(w, np.zeros((2, 1)), EPS)[0]
     assert H_hat == pytest.approx(-np.sum(w / (1 - EPS) * np.log(w / (1 - EPS))), rel=1e-12)
-    assert abs(H_hat - entropy(w)) < 1e-5
+    assert abs(H_hat - hypothesis_entropy(w)) < 1e-5
     # q̄ = 1: w⁺ = w·1/(1 − ε), w⁻ = w·0/ε = 0
     wp, wm = conditional_weights(w, np.ones((2, 1)), EPS)
     np.testing.assert_allclose(wp[:, 0], w / (1 - EPS), rtol=1e-12)
@@ -90,15 +97,15 @@ def test_clipping_at_q_bar_zero_and_one():
 
 
 def test_entropy_and_delta_H_bounds():
-    assert entropy(np.array([1.0, 0.0])) == 0.0
-    assert entropy(np.ones(3) / 3) == pytest.approx(np.log(3))
-    np.testing.assert_allclose(entropy(np.array([[0.5, 1.0], [0.5, 0.0]])), [LN2, 0.0])
+    assert hypothesis_entropy(np.array([1.0, 0.0])) == 0.0
+    assert hypothesis_entropy(np.ones(3) / 3) == pytest.approx(np.log(3))
+    np.testing.assert_allclose(hypothesis_entropy(np.array([[0.5, 1.0], [0.5, 0.0]])), [LN2, 0.0])
     rng = np.random.default_rng(0)
     for _ in range(20):            # ΔH is a mutual information: 0 <= ΔH <= H_t (away from clipping)
         w = rng.dirichlet(np.ones(3))
         q = rng.uniform(0.01, 0.99, size=(3, 16))
-        dH = disambiguation_gain(entropy(w), expected_posterior_entropy(w, q, EPS))
-        assert (dH >= -1e-12).all() and (dH <= entropy(w) + 1e-12).all()
+        dH = disambiguation_gain(hypothesis_entropy(w), expected_posterior_entropy(w, q, EPS))
+        assert (dH >= -1e-12).all() and (dH <= hypothesis_entropy(w) + 1e-12).all()
 
 
 def test_motion_cost_pure_translation_and_rotation():
@@ -276,7 +283,7 @@ def test_chosen_view_disambiguates_and_observation_lowers_entropy(world):
     h0, h1 = world["h"]
     boxes, f0 = world["boxes"], world["f0"]
     planner = ViewPlanner()
-    dec = planner.plan([h0, h1], np.array([0.5, 0.5]), [f0], boxes, CENTROID, AllReachable(), t=0)
+    dec = planner.plan(ctx([h0, h1], np.array([0.5, 0.5]), [f0], boxes, CENTROID, AllReachable(), t=0))
     # precondition: the initial frame verifies neither placement (r_t = 1, H_t = ln 2)
     assert [int(s.sum()) for s in dec.S] == [0, 0]
     assert not dec.terminate and dec.H_t == pytest.approx(LN2)
@@ -297,21 +304,21 @@ def test_chosen_view_disambiguates_and_observation_lowers_entropy(world):
     np.testing.assert_allclose(w_before, [0.5, 0.5])
     w_after = emulated_weights([h0, h1], frames, boxes)
     assert w_after[0] > 0.8                          # evidence favours the true placement (h0)
-    assert entropy(w_after) < entropy(w_before) - 0.2
+    assert hypothesis_entropy(w_after) < hypothesis_entropy(w_before) - 0.2
 
     # Next step with the updated weights: k* = 0, and eventually h0's handle gets verified.
-    dec2 = planner.plan([h0, h1], w_after, frames, boxes, CENTROID, AllReachable(), t=1)
+    dec2 = planner.plan(ctx([h0, h1], w_after, frames, boxes, CENTROID, AllReachable(), t=1))
     assert dec2.k_star == 0 and dec2.H_t < LN2 and not dec2.terminate
     frames.append(observe(world, dec2.next_view))
-    dec3 = planner.plan([h0, h1], emulated_weights([h0, h1], frames, boxes), frames, boxes, CENTROID,
-                        AllReachable(), t=2)
+    dec3 = planner.plan(ctx([h0, h1], emulated_weights([h0, h1], frames, boxes), frames, boxes, CENTROID,
+                        AllReachable(), t=2))
     assert dec3.S[0].sum() > 0.3 * len(dec3.S[0]) and dec3.S[1].sum() == 0   # wrong placement never verified
     assert dec3.r_t < dec.r_t
 
 
 def test_dominant_hypothesis_view_sees_unverified_handle(world):
     h0 = world["h"][0]
-    dec = ViewPlanner().plan([h0], np.array([1.0]), [world["f0"]], world["boxes"], CENTROID, AllReachable(), t=0)
+    dec = ViewPlanner().plan(ctx([h0], np.array([1.0]), [world["f0"]], world["boxes"], CENTROID, AllReachable(), t=0))
     ch = dec.chosen_scores()
     assert ch["delta_H"] == 0.0 and ch["q_ver"][0] > 0.3
     # views whose line of sight to the handle is blocked by the boxes / body score q_ver = 0
@@ -322,20 +329,20 @@ def test_planner_termination_branches(world):
     h0, h1 = world["h"]
     boxes, f0 = world["boxes"], world["f0"]
     p = ViewPlanner()
-    d = p.plan([h0, h1], np.array([0.5, 0.5]), [f0], boxes, CENTROID, AllReachable(), t=5)
+    d = p.plan(ctx([h0, h1], np.array([0.5, 0.5]), [f0], boxes, CENTROID, AllReachable(), t=5))
     assert (d.terminate, d.reason, d.n_candidates) == (True, "budget", 0)
-    d = p.plan([h0, h1], np.array([0.5, 0.5]), [f0], boxes, CENTROID, NoneReachable(), t=0)
+    d = p.plan(ctx([h0, h1], np.array([0.5, 0.5]), [f0], boxes, CENTROID, NoneReachable(), t=0))
     assert (d.terminate, d.reason, d.n_feasible, d.next_view) == (True, "no_feasible_view", 0, None)
     assert d.to_dict()["feasibility"] == {"ik": 128}
     # K = 1 and the handle seen from both sides: verified (r_t < τ_r, H_t = 0)
     frames = [observe(world, look_at(CENTROID + 0.5 * np.array([np.cos(a), np.sin(a), 0.8]) / np.hypot(1, 0.8),
                                      CENTROID)) for a in np.deg2rad([30, 60, 90, 120, 150])]
     frames.append(observe(world, look_at(CENTROID + [0.0, 0.3, 0.0], CENTROID)))
-    d = p.plan([h0], np.array([1.0]), frames, boxes, CENTROID, AllReachable(), t=2)
+    d = p.plan(ctx([h0], np.array([1.0]), frames, boxes, CENTROID, AllReachable(), t=2))
     assert d.r_t < 0.2 and (d.terminate, d.reason) == (True, "verified")
     empty = Hypothesis(T_reg=np.eye(4), alpha=1.0, F=1, G=0, R=0, rho=0, points=np.zeros((0, 3)),
                        affordance_points=np.zeros((0, 3)))
-    d = p.plan([empty], np.array([1.0]), [f0], boxes, CENTROID, AllReachable(), t=0)
+    d = p.plan(ctx([empty], np.array([1.0]), [f0], boxes, CENTROID, AllReachable(), t=0))
     assert (d.terminate, d.reason) == (True, "no_affordance")
 
 
@@ -357,17 +364,17 @@ def test_reachable_r_t_excludes_points_no_feasible_view_can_verify(world):
     side = look_at(CENTROID + 0.5 * np.array([np.cos(np.deg2rad(60)), np.sin(np.deg2rad(60)), 0.8]) / np.hypot(1, 0.8),
                    CENTROID)
     frames = [world["f0"], observe(world, side)]
-    d = ViewPlanner().plan([h0], np.array([1.0]), frames, boxes, CENTROID, AllReachable(), t=1)
+    d = ViewPlanner().plan(ctx([h0], np.array([1.0]), frames, boxes, CENTROID, AllReachable(), t=1))
     assert 0 < d.S[0].sum() < 0.8 * len(d.S[0]) and not d.terminate
     assert d.r_t <= d.r_t_all and d.r_t >= 0.2       # some views could still verify a lot
     blind = d.scores["candidate_index"][d.scores["q_ver"][0] == 0]
     assert len(blind) > 0
     only_blind = OnlyPositions(d.candidates[blind][:, :3, 3])
-    d2 = ViewPlanner().plan([h0], np.array([1.0]), frames, boxes, CENTROID, only_blind, t=1)
+    d2 = ViewPlanner().plan(ctx([h0], np.array([1.0]), frames, boxes, CENTROID, only_blind, t=1))
     assert (d2.terminate, d2.reason) == (True, "verified") and d2.r_t == pytest.approx(0.0, abs=1e-6)
     assert d2.r_t_all == pytest.approx(d.r_t_all) and d2.r_t_all >= 0.2
-    d3 = ViewPlanner(PlannerConfig(r_t_scope="all")).plan([h0], np.array([1.0]), frames, boxes, CENTROID,
-                                                          only_blind, t=1)
+    d3 = ViewPlanner(PlannerConfig(r_t_scope="all")).plan(ctx([h0], np.array([1.0]), frames, boxes, CENTROID,
+                                                          only_blind, t=1))
     assert not d3.terminate and d3.r_t == pytest.approx(d3.r_t_all)
 
 
@@ -400,11 +407,22 @@ def test_stop_on_verified_false_reports_verification_and_keeps_planning(world):
     h0 = world["h"][0]
     cfg = PlannerConfig(tau_r=1.01, tau_H=10.0, T=3)         # the verification condition always holds
     args = ([h0], np.array([1.0]), [world["f0"]], world["boxes"], CENTROID, AllReachable())
-    stop = ViewPlanner(cfg).plan(*args, t=0)
+    stop = ViewPlanner(cfg).plan(ctx(*args, t=0))
     assert stop.terminate and stop.reason == "verified" and stop.verified
-    go = ViewPlanner(cfg).plan(*args, t=0, stop_on_verified=False)
+    go = ViewPlanner(cfg).plan(ctx(*args, t=0, stop_on_verified=False))
     assert not go.terminate and go.verified and go.next_view is not None
-    last = ViewPlanner(cfg).plan(*args, t=3, stop_on_verified=False)
+    last = ViewPlanner(cfg).plan(ctx(*args, t=3, stop_on_verified=False))
     assert last.terminate and last.reason == "verified"
-    plain = ViewPlanner(PlannerConfig()).plan(*args, t=0, stop_on_verified=False)
+    plain = ViewPlanner(PlannerConfig()).plan(ctx(*args, t=0, stop_on_verified=False))
     assert not plain.verified and not plain.terminate                   # r_t = 1 at t = 0: not verified
+
+
+def test_planner_uses_the_contexts_H_t(world):
+    """H_t comes from perception (Eq. 5, hypothesis_entropy) through the PlanContext; the planner does not
+    recompute it: a high H_t in the context keeps the loop going where the recomputed one would stop."""
+    h0 = world["h"][0]
+    cfg = PlannerConfig(tau_r=1.01, tau_H=0.5)            # r_t < τ_r always: H_t decides
+    args = ([h0], np.array([1.0]), [world["f0"]], world["boxes"], CENTROID, AllReachable())
+    assert ViewPlanner(cfg).plan(ctx(*args)).reason == "verified"          # H(w = [1]) = 0
+    d = ViewPlanner(cfg).plan(ctx(*args, H_t=2.0))
+    assert not d.terminate and d.H_t == 2.0

@@ -28,7 +28,7 @@ from atap.grasping.types import GraspCandidate
 from atap.observation import Observation
 from atap.perception.types import Box, Hypothesis
 from atap.planning.config import PlannerConfig
-from atap.planning.nbv import PlanDecision
+from atap.planning.policy import PlanDecision
 from atap.planning.verification import verify_points
 from atap.planning.visibility import build_occlusion_scene, visible_from_views
 

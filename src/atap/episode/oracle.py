@@ -24,9 +24,10 @@ import numpy as np
 from atap.episode.config import OracleConfig
 from atap.geometry.raycast import RayScene
 from atap.geometry.transforms import apply
-from atap.planning.baselines import BaselinePlanDecision, check_plan_inputs, atap_partition, stop_at_budget_or_sample_views
+from atap.planning.baselines import BaselinePlanDecision, open_step, stop_at_budget_or_sample_views
 from atap.planning.config import PlannerConfig
 from atap.planning.nbv import motion_cost
+from atap.planning.policy import GraspAffordance, PlanContext, ViewPolicy
 from atap.sim.gt_visibility import visible_points
 
 REASON_ORACLE_SEEN = "oracle_seen"
@@ -52,7 +53,7 @@ def gt_visible_from(world, target_id: int, T_base_cams, scene: RayScene | None =
     return np.array([visible_points(pts, scene, Tm, K, shape) for Tm in T]).reshape(len(T), len(pts))
 
 
-class OracleViewPlanner:
+class OracleViewPlanner(ViewPolicy):
     """``oracle-nbv``: views by newly visible GT affordance, grasp ranked with the GT affordance (ORACLE)."""
 
     method_id = "oracle-nbv"
@@ -64,26 +65,22 @@ class OracleViewPlanner:
         self.cfg = PlannerConfig() if cfg is None else cfg
         self.oracle = OracleConfig() if oracle is None else oracle
 
-    def plan(self, hypotheses, weights, frames, boxes, target_centroid, checker, t, **kw) -> BaselinePlanDecision:
-        cfg = self.cfg
-        check_plan_inputs(hypotheses, weights, frames)
-        timings = {"verification": 0.0, "feasibility": 0.0, "view_scoring": 0.0}
+    def plan(self, ctx: PlanContext) -> BaselinePlanDecision:
+        cfg, frames = self.cfg, ctx.frames
         t0 = time.perf_counter()
-        S, U, r_t, k, H = atap_partition(hypotheses, weights, frames, cfg)
+        dec = open_step(ctx, cfg, self.method_id)
+        timings = dec.timings
         scene = gt_scene(self.world)
         gt = self.world.affordance_points_world(self.target_id)
         seen = gt_visible_from(self.world, self.target_id, [f.T_base_cam for f in frames], scene).any(axis=0)
         frac = float(seen.mean()) if len(gt) else 0.0
         timings["verification"] = time.perf_counter() - t0
-        dec = BaselinePlanDecision(
-            t=int(t), terminate=False, reason=None, r_t=r_t, H_t=H, k_star=k, S=S, U=U, timings=timings,
-            method=self.method_id,
-            grasp_affordance=(gt, SOURCE_ORACLE, f"oracle: grasp ranked with the {len(gt)} GT affordance points "
-                                                 f"({frac:.0%} seen)"))
+        dec.grasp_affordance = GraspAffordance(gt, SOURCE_ORACLE, f"oracle: grasp ranked with the {len(gt)} GT "
+                                                                  f"affordance points ({frac:.0%} seen)")
         if frac >= self.oracle.seen_fraction:
             dec.terminate, dec.reason = True, REASON_ORACLE_SEEN
             return dec
-        if stop_at_budget_or_sample_views(dec, t, target_centroid, frames, checker, cfg):
+        if stop_at_budget_or_sample_views(dec, ctx, cfg):
             return dec
         cands, feas = dec.candidates, dec.feasible
         t0 = time.perf_counter()

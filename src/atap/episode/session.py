@@ -25,7 +25,7 @@ from atap.episode.decisions import GraspDecision, NextView
 from atap.episode.grasp_aware import add_grasp_view_term, grasp_support
 from atap.episode.snapshot import (SNAPSHOT_TOP_GRASPS, GraspSnapshot, Observer, StepSnapshot, hypothesis_snapshots,
                                    view_scores)
-from atap.errors import AtapError, EmptyMaskError, PerceptionError
+from atap.errors import AtapError, ConfigError, EmptyMaskError, PerceptionError
 from atap.geometry.camera import backproject
 from atap.geometry.sampling import voxel_downsample
 from atap.geometry.transforms import apply
@@ -38,6 +38,7 @@ from atap.perception.pipeline import PerceptionPipeline
 from atap.perception.task import make_task_parser
 from atap.perception.types import TaskSpec
 from atap.planning.nbv import ViewPlanner
+from atap.planning.policy import PlanContext, ViewPolicy
 from atap.robot import ReachabilityChecker, ReachResult
 
 
@@ -106,7 +107,8 @@ def _hypothesis_summary(h, w: float) -> dict:
 class Session:
     """One episode of the ATAP loop for a parsed task. Create it with :meth:`ATAP.start`."""
 
-    def __init__(self, config: ATAPConfig, task: TaskSpec, robot, view_policy=None, mask_provider=None):
+    def __init__(self, config: ATAPConfig, task: TaskSpec, robot, view_policy: ViewPolicy | None = None,
+                 mask_provider=None):
         self.config = config
         self.task = task
         self.robot = robot
@@ -180,14 +182,11 @@ class Session:
             self.robot.update_scene(state.points, self.scene_points(), state.boxes)
         notes.extend(getattr(state, "notes", []) or [])
         timings = {"perception_update": time.perf_counter() - t0, **dict(state.timings)}
-        # Hook for baseline policies that need the perception state (target cloud for recon-nbv's box,
-        # observed points for fixed-view / semantic-nbv grounding): they declare ``wants_state = True``.
-        extra = {"state": state} if getattr(self.view_policy, "wants_state", False) else {}
         grasp_aware = self.config.grasp_aware_verification and isinstance(self.view_policy, ViewPlanner)
-        if grasp_aware:
-            extra["stop_on_verified"] = False
-        plan = self.view_policy.plan(state.hypotheses, state.weights, self.frames, state.boxes,
-                                     state.points.mean(axis=0), self.robot, self.t, **extra)
+        plan = self.view_policy.plan(PlanContext(
+            hypotheses=tuple(state.hypotheses), weights=state.weights, frames=tuple(self.frames), boxes=tuple(state.boxes),
+            checker=self.robot, t=self.t, target_points=state.points, H_t=state.entropy,
+            stop_on_verified=not grasp_aware))
         self.last_plan = plan
         timings.update(plan.timings)
         hyps = [_hypothesis_summary(h, w) for h, w in zip(state.hypotheses, state.weights)]
@@ -279,12 +278,11 @@ class Session:
         return out
 
     def _affordance_for_grasp(self, plan, rec: StepRecord) -> tuple[np.ndarray, str]:
-        override = getattr(plan, "grasp_affordance", None)
-        if override is not None:   # baseline hook (fixed-view, semantic-nbv, no-active, oracle): (A, source, note)
-            A, source, note = override
-            if note:
-                rec.notes.append(note)
-            return np.asarray(A, float).reshape(-1, 3), str(source)
+        override = plan.grasp_affordance
+        if override is not None:   # a baseline's own grasp affordance (fixed-view, semantic-nbv, no-active, oracle)
+            if override.note:
+                rec.notes.append(override.note)
+            return np.asarray(override.points, float).reshape(-1, 3), override.source
         hyps = self.state.hypotheses
         if not hyps:
             rec.notes.append("fallback: no hypothesis, grasp ranked by quality only")
@@ -396,13 +394,17 @@ class Session:
 class ATAP:
     """Factory of sessions: holds the config, the robot model and the task parser."""
 
-    def __init__(self, config: ATAPConfig | None = None, robot: ReachabilityChecker | None = None, view_policy=None,
+    def __init__(self, config: ATAPConfig | None = None, robot: ReachabilityChecker | None = None,
+                 view_policy: ViewPolicy | None = None,
                  mask_provider=None):
         """robot: reachability model (camera poses; optionally grasps via check_grasp_pose), default
         AnyPose (recorded in the trace). view_policy: replaces the ATAP NBV planner (baselines).
         mask_provider: replaces the one named by config.mask_provider."""
         self.config = config or ATAPConfig()
         self.robot = robot if robot is not None else AnyPose()
+        if view_policy is not None and not isinstance(view_policy, ViewPolicy):
+            raise ConfigError(f"view_policy must be an atap.planning.policy.ViewPolicy (plan(ctx: PlanContext)), "
+                              f"got {type(view_policy).__name__}")
         self.view_policy = view_policy
         self.mask_provider = mask_provider
         self.parser = make_task_parser(self.config.task_parser)

@@ -35,6 +35,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.special import entr
 from scipy.spatial import cKDTree
 
 from atap.errors import PerceptionError
@@ -76,12 +77,12 @@ def hypothesis_weights(rho, sigma_scale: float = 0.5, sigma_floor: float = 0.01)
     return e / e.sum()
 
 
-def hypothesis_entropy(w) -> float:
-    """Eq. (5): H_t = −Σ_k w_k log w_k (nats; 0 log 0 := 0)."""
-    w = np.asarray(w, float).reshape(-1)
-    nz = w[w > 0]
-    h = float(-(nz * np.log(nz)).sum())
-    return h if h > 0.0 else 0.0  # no "-0.0" for a single hypothesis
+def hypothesis_entropy(w) -> np.ndarray | float:
+    """Eq. (5): H(w) = −Σ_k w_k log w_k (nats; 0 log 0 := 0). w: (K,) -> float, or (K, M) -> (M,).
+
+    The one implementation of H: H_t here, and the planner's posterior entropies Ĥ (atap.planning.nbv)."""
+    h = entr(np.asarray(w, float)).sum(axis=0) + 0.0   # + 0.0: no "-0.0" for a single hypothesis
+    return float(h) if np.ndim(h) == 0 else h
 
 
 # --------------------------------------------------------------------------------------------

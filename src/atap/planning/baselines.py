@@ -1,12 +1,11 @@
 """Baseline and ablation view policies (paper Sec. V), drop-in replacements of :class:`ViewPlanner`.
 
-Every policy has ATAP's ``plan(hypotheses, weights, frames, boxes, target_centroid, checker, t)``
-signature and returns a :class:`PlanDecision`; all active ones share ATAP's candidate generator
-(:func:`view_candidates`), feasibility checks (:func:`feasible_views`, visited-view removal) and
-budget T (``PlannerConfig.T``), and the session's grasp generator and ranking. Policies that need the
-perception state declare ``wants_state = True`` and get it as ``state=`` (see ``Session.step``).
-A :class:`BaselinePlanDecision` may carry ``grasp_affordance = (A, source, note)``: the point set the
-session ranks grasps with instead of ATAP's A_ver (``Session._affordance_for_grasp``).
+Every policy is a :class:`~atap.planning.policy.ViewPolicy`: ``plan(ctx: PlanContext)`` returns a
+:class:`PlanDecision`. All active ones share ATAP's candidate generator (:func:`view_candidates`),
+feasibility checks (:func:`feasible_views`, visited-view removal) and budget T (``PlannerConfig.T``),
+and the session's grasp generator and ranking. A decision may carry a
+:class:`~atap.planning.policy.GraspAffordance`: the point set the session ranks grasps with instead of
+ATAP's A_ver (``Session._affordance_for_grasp``).
 
 | id | policy | views | stop | grasp ranked with |
 |---|---|---|---|---|
@@ -38,8 +37,9 @@ from atap.observation import Observation
 from atap.perception.types import Hypothesis
 from atap.planning.candidates import feasibility_summary, feasible_views, view_candidates
 from atap.planning.config import PlannerConfig, PlanningInputError
-from atap.planning.nbv import (REASON_NO_FEASIBLE_VIEW, PlanDecision, ViewPlanner, entropy, motion_cost,
-                               visited_views)
+from atap.perception.registration import hypothesis_entropy
+from atap.planning.nbv import REASON_NO_FEASIBLE_VIEW, ViewPlanner, motion_cost, visited_views
+from atap.planning.policy import GraspAffordance, PlanContext, PlanDecision, ViewPolicy
 from atap.planning.recon import ReconConfig, information_gain, integrate_tsdf, target_box, view_utility
 from atap.planning.termination import REASON_BUDGET, unverified_ratio
 from atap.planning.verification import depth_residual, partition_affordance, verify_points
@@ -92,13 +92,12 @@ class GroundingConfig:
 
 @dataclass
 class BaselinePlanDecision(PlanDecision):
-    """A :class:`PlanDecision` with a baseline's own per-candidate score terms and grasp affordance.
+    """A :class:`PlanDecision` with a baseline's own per-candidate score terms.
 
     scores: arrays over V_t (M,) — e.g. "gain", "q_sem", "new_visible", "c_move", "total" — plus
-    "candidate_index" (M,). grasp_affordance: (A (N, 3), source, note) or None (ATAP's A_ver).
+    "candidate_index" (M,).
     """
 
-    grasp_affordance: tuple[np.ndarray, str, str] | None = None
     method: str = ""
 
     def chosen_scores(self) -> dict | None:
@@ -113,25 +112,39 @@ class BaselinePlanDecision(PlanDecision):
         d = super().to_dict()
         d["method"] = self.method
         if self.grasp_affordance is not None:
-            d["grasp_affordance"] = {"n": int(len(self.grasp_affordance[0])), "source": self.grasp_affordance[1]}
+            d["grasp_affordance"] = {"n": int(len(self.grasp_affordance.points)), "source": self.grasp_affordance.source}
         return d
 
 
 def as_baseline_decision(dec: PlanDecision, **extra) -> BaselinePlanDecision:
     """Copy a ViewPlanner decision into a :class:`BaselinePlanDecision` (extra fields set)."""
-    return BaselinePlanDecision(**{f.name: getattr(dec, f.name) for f in fields(PlanDecision)}, **extra)
+    return BaselinePlanDecision(**{**{f.name: getattr(dec, f.name) for f in fields(PlanDecision)}, **extra})
 
 
 def atap_partition(hypotheses: Sequence[Hypothesis], weights: np.ndarray, frames: Sequence[Observation],
-                   cfg: PlannerConfig) -> tuple[list[np.ndarray], list[np.ndarray], float, int, float]:
-    """ATAP's verification state for the trace and the shared grasp pipeline: (S, U, r_t, k*, H_t)."""
+                   cfg: PlannerConfig, H_t: float | None = None
+                   ) -> tuple[list[np.ndarray], list[np.ndarray], float, int, float]:
+    """ATAP's verification state for the trace and the shared grasp pipeline: (S, U, r_t, k*, H_t)
+    (H_t: perception's, else H(w))."""
     if len(hypotheses) == 0:
         return [], [], 1.0, 0, 0.0
     w = np.asarray(weights, float).reshape(-1)
     parts = [partition_affordance(h, frames, cfg.eps_d) for h in hypotheses]
     S, U = [p[0] for p in parts], [p[1] for p in parts]
     r_t, k = unverified_ratio(S, U, w, cfg.eps)
-    return S, U, float(r_t), int(k), float(entropy(w))
+    return S, U, float(r_t), int(k), float(hypothesis_entropy(w) if H_t is None else H_t)
+
+
+def open_step(ctx: PlanContext, cfg: PlannerConfig, method: str) -> BaselinePlanDecision:
+    """The baselines' (and the oracle's) common first part of a step: check the inputs and compute ATAP's
+    verification state (timed as "verification") into a not-yet-terminated decision."""
+    check_plan_inputs(ctx.hypotheses, ctx.weights, ctx.frames)
+    timings = {"verification": 0.0, "feasibility": 0.0, "view_scoring": 0.0}
+    t0 = time.perf_counter()
+    S, U, r_t, k, H = atap_partition(ctx.hypotheses, ctx.weights, ctx.frames, cfg, ctx.H_t)
+    timings["verification"] = time.perf_counter() - t0
+    return BaselinePlanDecision(t=int(ctx.t), terminate=False, reason=None, r_t=r_t, H_t=H, k_star=k, S=S, U=U,
+                                timings=timings, method=method)
 
 
 def feasible_candidates(target_centroid: np.ndarray, frames: Sequence[Observation], checker, cfg: PlannerConfig
@@ -144,15 +157,14 @@ def feasible_candidates(target_centroid: np.ndarray, frames: Sequence[Observatio
     return cands, feas, reach
 
 
-def stop_at_budget_or_sample_views(dec, t: int, target_centroid: np.ndarray, frames: Sequence[Observation],
-                                   checker, cfg: PlannerConfig) -> bool:
+def stop_at_budget_or_sample_views(dec, ctx: PlanContext, cfg: PlannerConfig) -> bool:
     """Shared tail of the baselines' stop checks: stop at t ≥ T ("budget"); else sample V and V_t into
     ``dec`` (timed as "feasibility") and stop when V_t is empty ("no_feasible_view"). True = stop."""
-    if t >= cfg.T:
+    if ctx.t >= cfg.T:
         dec.terminate, dec.reason = True, REASON_BUDGET
         return True
     t0 = time.perf_counter()
-    cands, feas, reach = feasible_candidates(target_centroid, frames, checker, cfg)
+    cands, feas, reach = feasible_candidates(ctx.centroid, ctx.frames, ctx.checker, cfg)
     dec.timings["feasibility"] = time.perf_counter() - t0
     dec.candidates, dec.feasible, dec.reach = cands, feas, reach
     if len(feas) == 0:
@@ -204,8 +216,8 @@ class RandomViewPlanner(ViewPlanner):
         super().__init__(cfg)
         self.rng = rng if rng is not None else np.random.default_rng(0)
 
-    def plan(self, *args, **kwargs) -> PlanDecision:
-        dec = super().plan(*args, **kwargs)
+    def plan(self, ctx: PlanContext) -> PlanDecision:
+        dec = super().plan(ctx)
         if dec.terminate or dec.feasible is None or len(dec.feasible) == 0:
             return dec
         j = int(self.rng.integers(len(dec.feasible)))
@@ -224,14 +236,15 @@ class NoActivePlanner(ViewPlanner):
     def __init__(self, cfg: PlannerConfig | None = None) -> None:
         super().__init__(replace(PlannerConfig() if cfg is None else cfg, T=0))
 
-    def plan(self, hypotheses, weights, frames, boxes, target_centroid, checker, t, **kw) -> PlanDecision:
-        dec = super().plan(hypotheses, weights, frames, boxes, target_centroid, checker, t, **kw)
-        A = hypotheses[dec.k_star].affordance_points if hypotheses else np.zeros((0, 3))
+    def plan(self, ctx: PlanContext) -> PlanDecision:
+        dec = super().plan(ctx)
+        A = ctx.hypotheses[dec.k_star].affordance_points if ctx.hypotheses else np.zeros((0, 3))
         note = "" if len(A) else "fallback: A^(k*) is empty; grasp ranked by quality only"
-        return as_baseline_decision(dec, method=self.method_id, grasp_affordance=(A, SOURCE_IMAGINED, note))
+        return as_baseline_decision(dec, method=self.method_id,
+                                    grasp_affordance=GraspAffordance(A, SOURCE_IMAGINED, note))
 
 
-class FixedViewPlanner:
+class FixedViewPlanner(ViewPolicy):
     """``fixed-view`` (AffordGrasp-style, the paper's "AffordGrasp" row): affordance reasoning on the
     initial observation only. No view change (terminates at t = 0 with reason "fixed_view") and no
     imagination of hidden geometry in the grasp target: the affordance is predicted on the observed
@@ -240,29 +253,26 @@ class FixedViewPlanner:
     grasp is the best-quality grasp on the visible target (source "visible-target", noted)."""
 
     method_id = "fixed-view"
-    wants_state = True
 
     def __init__(self, cfg: PlannerConfig | None = None, grounding: GroundingConfig | None = None) -> None:
         self.cfg = PlannerConfig() if cfg is None else cfg
         self.grounding = GroundingConfig() if grounding is None else grounding
 
-    def plan(self, hypotheses, weights, frames, boxes, target_centroid, checker, t, state=None, **kw
-             ) -> BaselinePlanDecision:
-        check_plan_inputs(hypotheses, weights, frames)
-        if state is None:
-            raise PlanningInputError("fixed-view needs the perception state (state=...): the observed target points")
+    def plan(self, ctx: PlanContext) -> BaselinePlanDecision:
         t0 = time.perf_counter()
-        S, U, r_t, k, H = atap_partition(hypotheses, weights, frames, self.cfg)
-        P = np.asarray(state.points, float)
-        lab = ground_affordance(P, hypotheses[k] if hypotheses else None, self.grounding.label_tol)
+        dec = open_step(ctx, self.cfg, self.method_id)
+        P = np.asarray(ctx.target_points, float)
+        lab = ground_affordance(P, ctx.hypotheses[dec.k_star] if ctx.hypotheses else None, self.grounding.label_tol)
         if lab.any():
-            aff = (P[lab], SOURCE_VISIBLE_AFFORDANCE, f"fixed-view: {int(lab.sum())} observed points labelled affordance")
+            dec.grasp_affordance = GraspAffordance(P[lab], SOURCE_VISIBLE_AFFORDANCE,
+                                                   f"fixed-view: {int(lab.sum())} observed points labelled affordance")
         else:
-            aff = (np.zeros((0, 3)), SOURCE_VISIBLE_TARGET,
-                   "fallback: no visible affordance in the initial view; best grasp on the visible target")
-        return BaselinePlanDecision(t=int(t), terminate=True, reason=REASON_FIXED_VIEW, r_t=r_t, H_t=H, k_star=k,
-                                    S=S, U=U, timings={"verification": time.perf_counter() - t0},
-                                    grasp_affordance=aff, method=self.method_id)
+            dec.grasp_affordance = GraspAffordance(
+                np.zeros((0, 3)), SOURCE_VISIBLE_TARGET,
+                "fallback: no visible affordance in the initial view; best grasp on the visible target")
+        dec.terminate, dec.reason = True, REASON_FIXED_VIEW
+        dec.timings = {"verification": time.perf_counter() - t0}
+        return dec
 
 
 def target_occlusion(surface: np.ndarray, hyp: Hypothesis | None, frame, cfg: PlannerConfig,
@@ -280,7 +290,7 @@ def target_occlusion(surface: np.ndarray, hyp: Hypothesis | None, frame, cfg: Pl
     return float(np.mean(res > margin)) if len(res) else 0.0
 
 
-class SemanticNBVPlanner:
+class SemanticNBVPlanner(ViewPolicy):
     """``semantic-nbv`` (APeG-like target-visibility NBV, the paper's "Semantic NBV" row).
 
     Stop rule: the target is unoccluded in the latest view, i.e. :func:`target_occlusion` of the
@@ -296,23 +306,18 @@ class SemanticNBVPlanner:
     """
 
     method_id = "semantic-nbv"
-    wants_state = True
 
     def __init__(self, cfg: PlannerConfig | None = None, grounding: GroundingConfig | None = None) -> None:
         self.cfg = PlannerConfig() if cfg is None else cfg
         self.grounding = GroundingConfig() if grounding is None else grounding
 
-    def plan(self, hypotheses, weights, frames, boxes, target_centroid, checker, t, state=None, **kw
-             ) -> BaselinePlanDecision:
-        cfg, gcfg = self.cfg, self.grounding
-        check_plan_inputs(hypotheses, weights, frames)
-        if state is None:
-            raise PlanningInputError("semantic-nbv needs the perception state (state=...): the observed target points")
-        timings = {"verification": 0.0, "feasibility": 0.0, "view_scoring": 0.0}
+    def plan(self, ctx: PlanContext) -> BaselinePlanDecision:
+        cfg, gcfg, frames = self.cfg, self.grounding, ctx.frames
         t0 = time.perf_counter()
-        S, U, r_t, k, H = atap_partition(hypotheses, weights, frames, cfg)
-        hyp = hypotheses[k] if hypotheses else None
-        P = np.asarray(state.points, float)
+        dec = open_step(ctx, cfg, self.method_id)
+        timings = dec.timings
+        hyp = ctx.hypotheses[dec.k_star] if ctx.hypotheses else None
+        P = np.asarray(ctx.target_points, float)
         lab_all = ground_affordance(P, hyp, gcfg.label_tol)
         surf = np.asarray(hyp.points, float) if hyp is not None else np.zeros((0, 3))
         if len(surf) > gcfg.max_surface_points:
@@ -320,19 +325,18 @@ class SemanticNBVPlanner:
         last = frames[-1]
         occlusion = target_occlusion(surf, hyp, last, cfg)
         timings["verification"] = time.perf_counter() - t0
-        dec = BaselinePlanDecision(t=int(t), terminate=False, reason=None, r_t=r_t, H_t=H, k_star=k, S=S, U=U,
-                                   timings=timings, method=self.method_id)
         dec.message = f"target occlusion in the latest view {occlusion:.2f} (stop at ≤ {gcfg.max_target_occlusion:.2f})"
         if lab_all.any():
-            dec.grasp_affordance = (P[lab_all], SOURCE_GROUNDED,
-                                    f"semantic-nbv: {int(lab_all.sum())} observed points grounded as affordance")
+            dec.grasp_affordance = GraspAffordance(P[lab_all], SOURCE_GROUNDED,
+                                                   f"semantic-nbv: {int(lab_all.sum())} observed points grounded as "
+                                                   "affordance")
         else:
-            dec.grasp_affordance = (np.zeros((0, 3)), SOURCE_VISIBLE_TARGET,
-                                    "fallback: affordance never grounded; best grasp on the visible target")
+            dec.grasp_affordance = GraspAffordance(np.zeros((0, 3)), SOURCE_VISIBLE_TARGET,
+                                                   "fallback: affordance never grounded; best grasp on the visible target")
         if occlusion <= gcfg.max_target_occlusion:
             dec.terminate, dec.reason = True, REASON_UNOCCLUDED
             return dec
-        if stop_at_budget_or_sample_views(dec, t, target_centroid, frames, checker, cfg):
+        if stop_at_budget_or_sample_views(dec, ctx, cfg):
             return dec
         cands, feas = dec.candidates, dec.feasible
         t0 = time.perf_counter()
@@ -340,7 +344,7 @@ class SemanticNBVPlanner:
         unseen = surf[~verify_points(surf, frames, cfg.eps_d)] if len(surf) else surf
         if len(unseen):
             vis = visible_from_views(unseen, T_feas, np.asarray(last.K, float), tuple(last.shape),
-                                     build_occlusion_scene(boxes, hyp), cfg.visibility_tol, cfg.near, cfg.far)
+                                     build_occlusion_scene(ctx.boxes, hyp), cfg.visibility_tol, cfg.near, cfg.far)
             n_new = vis.sum(axis=1)
         else:
             n_new = np.zeros(len(T_feas), int)
@@ -355,7 +359,7 @@ class SemanticNBVPlanner:
         return dec
 
 
-class ReconNBVPlanner:
+class ReconNBVPlanner(ViewPolicy):
     """``recon-nbv`` (Breyer et al. 2022 / active_grasp volumetric IG, the paper's "Recon. NBV" row).
 
     Each step: TSDF of all frames (40³ over 0.3 m around the target centroid), IG g(v) of every
@@ -368,32 +372,25 @@ class ReconNBVPlanner:
     """
 
     method_id = "recon-nbv"
-    wants_state = True
 
     def __init__(self, cfg: PlannerConfig | None = None, recon: ReconConfig | None = None) -> None:
         self.cfg = PlannerConfig() if cfg is None else cfg
         self.recon = ReconConfig() if recon is None else recon
 
-    def plan(self, hypotheses, weights, frames, boxes, target_centroid, checker, t, state=None, **kw
-             ) -> BaselinePlanDecision:
-        cfg, rc = self.cfg, self.recon
-        check_plan_inputs(hypotheses, weights, frames)
-        if state is None:
-            raise PlanningInputError("recon-nbv needs the perception state (state=...): the target cloud's box")
-        timings = {"verification": 0.0, "feasibility": 0.0, "view_scoring": 0.0}
-        t0 = time.perf_counter()
-        S, U, r_t, k, H = atap_partition(hypotheses, weights, frames, cfg)
-        timings["verification"] = time.perf_counter() - t0
-        dec = BaselinePlanDecision(t=int(t), terminate=False, reason=None, r_t=r_t, H_t=H, k_star=k, S=S, U=U,
-                                   timings=timings, method=self.method_id)
-        if stop_at_budget_or_sample_views(dec, t, target_centroid, frames, checker, cfg):
+    def plan(self, ctx: PlanContext) -> BaselinePlanDecision:
+        cfg, rc, frames = self.cfg, self.recon, ctx.frames
+        dec = open_step(ctx, cfg, self.method_id)
+        timings = dec.timings
+        if len(ctx.target_points) == 0:
+            raise PlanningInputError("recon-nbv needs the observed target points (PlanContext.target_points) for "
+                                     "the target box")
+        if stop_at_budget_or_sample_views(dec, ctx, cfg):
             return dec
         cands, feas = dec.candidates, dec.feasible
         t0 = time.perf_counter()
         last = frames[-1]
-        center = np.asarray(target_centroid, float)
-        grid = integrate_tsdf(frames, center, rc, depth_trunc=cfg.far)
-        lo, hi = target_box(state.points, rc.bbox_padding)
+        grid = integrate_tsdf(frames, ctx.centroid, rc, depth_trunc=cfg.far)
+        lo, hi = target_box(ctx.target_points, rc.bbox_padding)
         lo, hi = np.maximum(lo, grid.origin), np.minimum(hi, grid.origin + rc.length)
         T_feas = cands[feas]
         gains = information_gain(grid, T_feas, np.asarray(last.K, float), tuple(last.shape), lo, hi, rc)
@@ -415,6 +412,6 @@ class ReconNBVPlanner:
 __all__ = [
     "BaselinePlanDecision", "GroundingConfig", "RandomViewPlanner", "NoActivePlanner", "FixedViewPlanner",
     "SemanticNBVPlanner", "ReconNBVPlanner", "ground_affordance", "affordance_membership", "atap_partition",
-    "feasible_candidates", "as_baseline_decision", "check_plan_inputs", "REASON_FIXED_VIEW", "REASON_UNOCCLUDED", "REASON_LOW_GAIN",
+    "feasible_candidates", "as_baseline_decision", "check_plan_inputs", "open_step", "REASON_FIXED_VIEW", "REASON_UNOCCLUDED", "REASON_LOW_GAIN",
     "SOURCE_IMAGINED", "SOURCE_VISIBLE_AFFORDANCE", "SOURCE_GROUNDED", "SOURCE_VISIBLE_TARGET",
 ]

@@ -7,21 +7,20 @@ log (τ_H is in nats) with 0 log 0 = 0.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-from scipy.special import entr
 
 from atap.errors import UnreachableViewError
 from atap.observation import Observation
+from atap.perception.registration import hypothesis_entropy
 from atap.perception.types import Box, Hypothesis
 from atap.planning.candidates import feasibility_summary, feasible_views, view_candidates
 from atap.planning.config import PlannerConfig, PlanningInputError
+from atap.planning.policy import PlanContext, PlanDecision, ViewPolicy
 from atap.planning.termination import REASON_VERIFIED, should_terminate, unverified_ratio
 from atap.planning.verification import depth_evidence
 from atap.planning.visibility import build_occlusion_scene, visible_from_views
-from atap.robot import ReachabilityChecker, ReachResult
 
 
 # ----------------------------------------------------------------------------------------------
@@ -116,17 +115,11 @@ def conditional_weights(w: np.ndarray, q: np.ndarray, eps: float = 1e-6) -> tupl
     return w * q / qbar, w * (1.0 - q) / (1.0 - qbar)
 
 
-def entropy(w: np.ndarray) -> np.ndarray | float:
-    """H(w) = −Σ_k w_k log w_k (nats, 0 log 0 = 0). w: (K,) -> float, or (K, M) -> (M,)."""
-    h = entr(np.asarray(w, float)).sum(axis=0)
-    return float(h) if np.ndim(h) == 0 else h
-
-
 def expected_posterior_entropy(w: np.ndarray, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
     """Ĥ_{t+1}(v) = q̄(v) H(w⁺) + (1 − q̄(v)) H(w⁻): (M,). w: (K,); q: (K, M)."""
     qbar = expected_verification_gain(w, q)
     w_plus, w_minus = conditional_weights(w, q, eps)
-    return qbar * entropy(w_plus) + (1.0 - qbar) * entropy(w_minus)
+    return qbar * hypothesis_entropy(w_plus) + (1.0 - qbar) * hypothesis_entropy(w_minus)
 
 
 def disambiguation_gain(H_t: float, H_hat: np.ndarray) -> np.ndarray:
@@ -173,7 +166,7 @@ def nbv_scores(q: np.ndarray, w: np.ndarray, T_cur: np.ndarray, T_cands: np.ndar
     T = np.asarray(T_cands, float).reshape(-1, 4, 4)
     if q.shape != (len(w), len(T)):
         raise PlanningInputError(f"q_ver must be (K, M) = ({len(w)}, {len(T)}), got {q.shape}")
-    H_t = entropy(w) if H_t is None else float(H_t)
+    H_t = hypothesis_entropy(w) if H_t is None else float(H_t)
     q_bar = expected_verification_gain(w, q)
     w_plus, w_minus = conditional_weights(w, q, cfg.eps)
     if len(w) == 1:
@@ -219,77 +212,6 @@ REASON_NO_AFFORDANCE = "no_affordance"
 REASON_NO_FEASIBLE_VIEW = "no_feasible_view"
 
 
-@dataclass
-class PlanDecision:
-    """Output of one :meth:`ViewPlanner.plan` step.
-
-    terminate / reason: stop the NBV loop and why ("verified", "budget", "no_affordance" when
-    A^(k*) is empty, "no_feasible_view" when V_t is empty), or (False, None).
-    r_t, H_t, k_star: unverified ratio (the one termination used, see ``PlannerConfig.r_t_scope``),
-    hypothesis entropy and best hypothesis at step t; r_t_all: r_t over all of A^(k*) (the paper's Eq.).
-    S, U: per-hypothesis (|A^(k)|,) bool masks; A^ver = S[k_star] guides the grasp.
-    candidates: (|V|, 4, 4) all candidates (None when terminated before sampling);
-    feasible: (|V_t|,) indices of V_t into candidates; reach: ReachResult per candidate.
-    next_index / next_view: chosen v* (index into candidates, (4, 4) T_base_cam) or None.
-    scores: NBV terms over V_t (see :func:`nbv_scores`) plus "candidate_index" (|V_t|,).
-    timings: seconds for "verification", "feasibility", "view_scoring".
-    message: human-readable note (e.g. the fix hint when no view is feasible).
-    """
-
-    t: int
-    terminate: bool
-    reason: str | None
-    r_t: float
-    H_t: float
-    k_star: int
-    S: list[np.ndarray]
-    U: list[np.ndarray]
-    candidates: np.ndarray | None = None
-    feasible: np.ndarray | None = None
-    reach: list[ReachResult] = field(default_factory=list)
-    next_index: int | None = None
-    next_view: np.ndarray | None = None
-    scores: dict[str, np.ndarray] | None = None
-    timings: dict[str, float] = field(default_factory=dict)
-    message: str = ""
-    r_t_all: float | None = None
-    verified: bool = False
-    """The verification condition (r_t < τ_r ∧ H_t < τ_H) held; with ``stop_on_verified=False`` the
-    planner reports it here and keeps choosing views (the caller decides whether to stop)."""
-
-    @property
-    def n_candidates(self) -> int:
-        """|V|, or 0 when no candidates were sampled."""
-        return 0 if self.candidates is None else len(self.candidates)
-
-    @property
-    def n_feasible(self) -> int:
-        """|V_t|, or 0 when no candidates were sampled."""
-        return 0 if self.feasible is None else len(self.feasible)
-
-    def chosen_scores(self) -> dict[str, float | list[float]] | None:
-        """Score breakdown of v* (q_ver per hypothesis, q̄, ΔH, c_move, total), or None."""
-        if self.scores is None or self.next_index is None:
-            return None
-        j = int(np.nonzero(self.scores["candidate_index"] == self.next_index)[0][0])
-        return {"q_ver": self.scores["q_ver"][:, j].tolist(), "q_bar": float(self.scores["q_bar"][j]),
-                "delta_H": float(self.scores["delta_H"][j]), "H_hat": float(self.scores["H_hat"][j]),
-                "c_move": float(self.scores["c_move"][j]), "total": float(self.scores["total"][j])}
-
-    def to_dict(self) -> dict:
-        """JSON-able summary for the episode trace (no per-candidate arrays)."""
-        return {
-            "t": self.t, "terminate": self.terminate, "reason": self.reason, "r_t": self.r_t,
-            "r_t_all": self.r_t_all, "H_t": self.H_t,
-            "k_star": self.k_star, "n_verified": [int(s.sum()) for s in self.S],
-            "n_unverified": [int(u.sum()) for u in self.U], "n_candidates": self.n_candidates,
-            "n_feasible": self.n_feasible, "feasibility": feasibility_summary(self.reach),
-            "next_index": self.next_index,
-            "next_view": None if self.next_view is None else self.next_view.tolist(),
-            "chosen": self.chosen_scores(), "timings": dict(self.timings), "message": self.message,
-        }
-
-
 def visited_views(T_cands: np.ndarray, frames: Sequence[Observation], cfg: PlannerConfig) -> np.ndarray:
     """(M,) bool: candidates within cfg.visited_tol_m and cfg.visited_tol_deg of a frame already
     acquired. Such a view adds no new depth evidence, so it is removed from V_t."""
@@ -303,10 +225,10 @@ def visited_views(T_cands: np.ndarray, frames: Sequence[Observation], cfg: Plann
     return near.any(axis=1)
 
 
-class ViewPlanner:
+class ViewPlanner(ViewPolicy):
     """ATAP's affordance-targeted NBV planner: verify → terminate? → V → V_t → v*.
 
-    Stateless between calls apart from its config; the episode layer passes everything per step.
+    Stateless between calls apart from its config; the session passes everything per step.
     """
 
     method_id = "atap"
@@ -314,34 +236,25 @@ class ViewPlanner:
     def __init__(self, cfg: PlannerConfig | None = None) -> None:
         self.cfg = PlannerConfig() if cfg is None else cfg
 
-    def plan(self, hypotheses: Sequence[Hypothesis], weights: np.ndarray, frames: Sequence[Observation],
-             boxes: Sequence[Box], target_centroid: np.ndarray, checker: ReachabilityChecker, t: int,
-             T_base_cam: np.ndarray | None = None, K: np.ndarray | None = None,
-             image_shape: tuple[int, int] | None = None, H_t: float | None = None,
-             stop_on_verified: bool = True) -> PlanDecision:
-        """One planning step at view count t.
-
-        hypotheses: K registration hypotheses h_k (affordance_points A^(k)_t, completion mesh);
-        weights: (K,) w_k; frames: frames acquired up to t (≥ 1); boxes: occluder boxes B_t;
-        target_centroid: (3,) centre of the candidate sphere; checker: reachability of camera poses;
-        T_base_cam / K / image_shape: current camera pose v_t, intrinsics (3, 3) and (H, W) of the
-        camera that will take the next frame (default: those of the latest frame); H_t: hypothesis
-        entropy (default H(w)); stop_on_verified: False reports the verification condition in
-        ``PlanDecision.verified`` and keeps planning (it still stops at the budget T).
-        """
+    def plan(self, ctx: PlanContext) -> PlanDecision:
+        """One planning step at view count ctx.t (:class:`~atap.planning.policy.PlanContext`); with
+        ``ctx.stop_on_verified`` False it reports the verification condition in ``PlanDecision.verified``
+        and keeps planning (it still stops at the budget T)."""
         cfg = self.cfg
+        hypotheses, frames, boxes, t = ctx.hypotheses, ctx.frames, ctx.boxes, ctx.t
+        stop_on_verified = ctx.stop_on_verified
         if len(hypotheses) == 0:
             raise PlanningInputError("no hypotheses: run registration first (K >= 1 hypotheses are needed)")
         if len(frames) == 0:
             raise PlanningInputError("no frames: pass at least the initial observation")
-        w = check_weights(weights)
+        w = check_weights(ctx.weights)
         if len(w) != len(hypotheses):
             raise PlanningInputError(f"{len(w)} weights for {len(hypotheses)} hypotheses; pass one weight per hypothesis")
         last = frames[-1]
-        T_cur = np.asarray(last.T_base_cam if T_base_cam is None else T_base_cam, float)
-        K_cam = np.asarray(last.K if K is None else K, float)
-        shape = tuple(last.shape if image_shape is None else image_shape)
-        H = entropy(w) if H_t is None else float(H_t)
+        T_cur = np.asarray(last.T_base_cam if ctx.T_base_cam is None else ctx.T_base_cam, float)
+        K_cam = np.asarray(last.K if ctx.K is None else ctx.K, float)
+        shape = tuple(last.shape if ctx.image_shape is None else ctx.image_shape)
+        H = hypothesis_entropy(w) if ctx.H_t is None else float(ctx.H_t)
         timings = {"verification": 0.0, "feasibility": 0.0, "view_scoring": 0.0}
 
         t0 = time.perf_counter()
@@ -366,8 +279,8 @@ class ViewPlanner:
             return dec
 
         t0 = time.perf_counter()
-        cands = view_candidates(target_centroid, cfg)
-        feas, reach = feasible_views(cands, checker)
+        cands = view_candidates(ctx.centroid, cfg)
+        feas, reach = feasible_views(cands, ctx.checker)
         feas = feas[~visited_views(cands[feas], frames, cfg)]
         timings["feasibility"] = time.perf_counter() - t0
         dec.candidates, dec.feasible, dec.reach = cands, feas, reach

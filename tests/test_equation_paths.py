@@ -1,0 +1,28 @@
+"""The equations the loop runs are the named functions the docs cite (issue 12): replacing one changes
+what a session records or decides."""
+
+from __future__ import annotations
+
+from atap.episode.config import ATAPConfig
+from atap.episode.decisions import NextView
+from atap.episode.methods import build_method
+from atap.sim.scenes import sample_scene
+
+
+def _first_step(task: str, seed: int):
+    world, sc = sample_scene(task, seed)
+    try:
+        session = build_method("atap", ATAPConfig(), world, sc).start(sc.task.instruction, world.observe())
+        return session, session.step()
+    finally:
+        world.close()
+
+
+def test_session_H_t_is_perceptions_hypothesis_entropy(monkeypatch):
+    """H_t (Eq. 5) has one implementation, atap.perception.registration.hypothesis_entropy; the session
+    plans with the value perception computed with it."""
+    import atap.perception.registration as registration
+
+    monkeypatch.setattr(registration, "hypothesis_entropy", lambda w: 7.0)
+    session, decision = _first_step("mug-pour", 0)
+    assert session.trace[0].H_t == 7.0 and isinstance(decision, NextView)
