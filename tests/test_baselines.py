@@ -271,7 +271,7 @@ def test_oracle_chooses_a_view_with_more_gt_affordance(scenes):
     vis = gt_visible_from(world, scene.target_id, [T0, decision.T_base_cam])
     assert vis[1].sum() > vis[0].sum()
     assert decision.scores["new_visible"] == (vis[1] & ~vis[0]).sum() > 0
-    assert session.last_plan.grasp_affordance[1] == "oracle-gt"
+    assert session.last_plan.grasp_affordance.source == "oracle-gt"
 
 
 def _check_result(res, method: str, cfg: ATAPConfig):

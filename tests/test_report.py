@@ -183,3 +183,13 @@ def test_issue_targets_measured_from_rows(tmp_path):
     assert got["high occlusion: `atap` FGS against `atap-single-hyp` (paired scenes)"].met is False
     text = write_targets(load_rows(tmp_path), tmp_path, tmp_path)[0].read_text()
     assert "**missed**" in text and "not measured" in text
+
+
+def test_report_on_a_seed_subset(results):
+    """`atap report DIR --seeds A-B`: the tables count only those seeds and their header says so."""
+    assert cli_main(["report", str(results), "--seeds", "0-1"]) == 0
+    header = (results / "table.md").read_text().splitlines()[2]
+    assert "seeds 0–1" in header and "rows (" in header
+    assert len(load_rows(results, {0, 1})) < len(load_rows(results))
+    assert cli_main(["report", str(results)]) == 0
+    assert "seeds 0–3" in (results / "table.md").read_text()

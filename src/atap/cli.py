@@ -129,8 +129,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     from atap.eval.report import load_rows, write_report
     from atap.eval.targets import write_targets
 
-    written = write_report(args.results)
-    written += write_targets(load_rows(args.results), Path(args.results), args.results)
+    seeds = set(args.seeds) if args.seeds is not None else None
+    written = write_report(args.results, seeds)
+    written += write_targets(load_rows(args.results, seeds), Path(args.results), args.results)
     print(json.dumps({"results": args.results, "written": [str(p) for p in written]}))
     return 0
 
@@ -208,6 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("report", help="tables, occlusion plot, ablation, failure flow, compute, targets from a results dir")
     s.add_argument("results", help="results directory written by `atap bench`")
+    s.add_argument("--seeds", type=_seeds, default=None,
+                   help="report only these seeds, e.g. the complete blocks of a study still running (1000-1029)")
     s.set_defaults(func=cmd_report)
     return p
 

@@ -111,11 +111,12 @@ def is_scene_error(row: dict) -> bool:
 
 
 # ---------------------------------------------------------------------------------------- loading
-def load_rows(results_dir: str | Path) -> list[dict]:
-    """Rows of results_dir/results.jsonl sorted by key, each with a "variant" label added: the method
-    id, plus "@config_hash" (and objects sha) when the file holds several configs of that method."""
+def load_rows(results_dir: str | Path, seeds=None) -> list[dict]:
+    """Rows of results_dir/results.jsonl (only those of ``seeds`` when given) sorted by key, each with a
+    "variant" label added: the method id, plus "@config_hash" (and objects sha) when the file holds
+    several configs of that method."""
     res = read_results(Path(results_dir) / RESULTS_FILE)
-    rows = [dict(res.rows[k]) for k in sorted(res.rows)]
+    rows = [dict(res.rows[k]) for k in sorted(res.rows) if seeds is None or res.rows[k]["seed"] in seeds]
     configs = defaultdict(set)
     for r in rows:
         configs[r["method"]].add((r.get("config_hash"), r.get("objects_sha")))
@@ -153,7 +154,9 @@ def _group(rows, *fields) -> dict:
 def _header(rows: list[dict], results_dir) -> str:
     n_ok = sum(r.get("status") == "ok" for r in rows)
     hashes = sorted({r.get("config_hash") for r in rows})
-    return (f"results: `{results_dir}` — {len(rows)} rows ({n_ok} ok, {len(rows) - n_ok} error); "
+    seeds = sorted({r["seed"] for r in rows})
+    span = f"{seeds[0]}–{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else f"{len(seeds)} distinct"
+    return (f"results: `{results_dir}` — {len(rows)} rows ({n_ok} ok, {len(rows) - n_ok} error), seeds {span}; "
             f"config hash(es): {', '.join(f'`{h}`' for h in hashes)}\n")
 
 
@@ -473,14 +476,14 @@ def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
 
 
 # ---------------------------------------------------------------------------------------- entry
-def write_report(results_dir: str | Path) -> list[Path]:
-    """Write every report file into ``results_dir``; returns their paths."""
+def write_report(results_dir: str | Path, seeds=None) -> list[Path]:
+    """Write every report file into ``results_dir`` (on the rows of ``seeds`` only, when given)."""
     from atap.errors import ConfigError
 
     out = Path(results_dir)
     if not (out / RESULTS_FILE).exists():
         raise ConfigError(f"no {RESULTS_FILE} in {str(out)!r}; run `atap bench --out {out}` first")
-    rows = load_rows(out)
+    rows = load_rows(out, seeds)
     if not rows:
         raise ConfigError(f"{out / RESULTS_FILE} holds no complete rows")
     written = []
