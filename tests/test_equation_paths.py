@@ -9,10 +9,12 @@ from atap.episode.methods import build_method
 from atap.sim.scenes import sample_scene
 
 
-def _first_step(task: str, seed: int):
+def _first_step(task: str, seed: int, observers=()):
     world, sc = sample_scene(task, seed)
     try:
         session = build_method("atap", ATAPConfig(), world, sc).start(sc.task.instruction, world.observe())
+        for fn in observers:
+            session.add_observer(fn)
         return session, session.step()
     finally:
         world.close()
@@ -26,3 +28,17 @@ def test_session_H_t_is_perceptions_hypothesis_entropy(monkeypatch):
     monkeypatch.setattr(registration, "hypothesis_entropy", lambda w: 7.0)
     session, decision = _first_step("mug-pour", 0)
     assert session.trace[0].H_t == 7.0 and isinstance(decision, NextView)
+
+
+def test_occluder_boxes_come_from_occluder_observations(monkeypatch):
+    """B_t has one implementation (atap.perception.cloud.occluder_observations, which boxes_from_masks and
+    OccluderMap.add both use): without its boxes the session plans with none."""
+    import atap.perception.cloud as cloud
+
+    snaps = []
+    _first_step("mug-pour", 0, [snaps.append])
+    assert snaps[0].boxes, "the demo scene has clutter: B_0 should not be empty"
+    monkeypatch.setattr(cloud, "occluder_observations", lambda *a, **k: [])
+    snaps.clear()
+    _first_step("mug-pour", 0, [snaps.append])
+    assert snaps[0].boxes == []

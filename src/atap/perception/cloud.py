@@ -136,21 +136,27 @@ def _mask_points(obs: Observation, mask: np.ndarray, cfg: CloudConfig) -> np.nda
     return apply(np.asarray(obs.T_base_cam, float), pc)
 
 
-def boxes_from_masks(obs: Observation, masks: Sequence[np.ndarray], config: CloudConfig | None = None,
-                     labels: Sequence[str] | None = None) -> list[Box]:
-    """B_t of one frame: one coarse box per non-target mask (H, W) bool.
+def occluder_observations(obs: Observation, masks: Sequence[np.ndarray], config: CloudConfig | None = None,
+                          labels: Sequence[str] | None = None) -> list[tuple[np.ndarray, Box]]:
+    """(points (N, 3), box B_i) of each non-target mask (H, W) bool of one frame, in mask order.
 
     Masks with fewer than ``occluder_min_pixels`` valid depth pixels are skipped (nothing usable
-    was seen of that object). Returns boxes in mask order (skipped ones omitted).
+    was seen of that object). Unlabelled masks are named "other_<mask index>".
     """
     cfg = config or CloudConfig()
-    out: list[Box] = []
+    out = []
     for i, m in enumerate(masks):
         p = _mask_points(obs, m, cfg)
         if len(p) < cfg.occluder_min_pixels:
             continue
-        out.append(fit_box(p, cfg, label=(labels[i] if labels is not None and i < len(labels) else f"other_{i}")))
+        out.append((p, fit_box(p, cfg, label=(labels[i] if labels is not None and i < len(labels) else f"other_{i}"))))
     return out
+
+
+def boxes_from_masks(obs: Observation, masks: Sequence[np.ndarray], config: CloudConfig | None = None,
+                     labels: Sequence[str] | None = None) -> list[Box]:
+    """B_t of one frame: one coarse box per non-target mask (:func:`occluder_observations`)."""
+    return [box for _, box in occluder_observations(obs, masks, config, labels)]
 
 
 def _box_corners_xy(b: Box, inflate: float) -> np.ndarray:
@@ -189,12 +195,8 @@ class OccluderMap:
     def add(self, obs: Observation, masks: Sequence[np.ndarray], labels: Sequence[str] | None = None) -> None:
         """Merge the non-target masks (H, W) bool of one frame."""
         cfg = self.config
-        for i, m in enumerate(masks):
-            p = _mask_points(obs, m, cfg)
-            if len(p) < cfg.occluder_min_pixels:
-                continue
-            label = labels[i] if labels is not None and i < len(labels) else f"other_{len(self._points)}"
-            new = fit_box(p, cfg, label)
+        for p, new in occluder_observations(obs, masks, cfg, labels):      # the frame's boxes (boxes_from_masks)
+            label = new.label
             hit = [j for j, b in enumerate(self.boxes) if boxes_overlap(b, new, cfg.occluder_merge_gap)]
             if hit:
                 pts = np.concatenate([p] + [self._points[j] for j in hit])
