@@ -42,3 +42,18 @@ def test_occluder_boxes_come_from_occluder_observations(monkeypatch):
     snaps.clear()
     _first_step("mug-pour", 0, [snaps.append])
     assert snaps[0].boxes == []
+
+
+def test_icp_steps_are_weighted_umeyama(monkeypatch):
+    """The similarity step of scaled ICP is atap.perception.registration.weighted_umeyama (also behind
+    umeyama): a fit that never scales changes the registered hypotheses' scale α."""
+    import atap.perception.registration as registration
+
+    snaps = []
+    _first_step("mug-pour", 0, [snaps.append])
+    alphas = [h.alpha for h in snaps[0].hypotheses]
+    real = registration.weighted_umeyama
+    monkeypatch.setattr(registration, "weighted_umeyama", lambda src, dst, w, bounds: real(src, dst, w, (1.0, 1.0)))
+    snaps.clear()
+    _first_step("mug-pour", 0, [snaps.append])
+    assert [h.alpha for h in snaps[0].hypotheses] != alphas

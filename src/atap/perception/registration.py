@@ -212,21 +212,7 @@ def scaled_icp(obs: np.ndarray, comp: np.ndarray, S0: np.ndarray, config: Regist
             act, w, j, n, Sa = act[ok], w[ok], j[ok], n[ok], Sa[ok]
             if len(act) == 0:
                 break
-        wf = w.astype(float)
-        src = comp_pad[j]                                       # (b, N, 3)
-        mu_s = (wf[:, None, :] @ src)[:, 0] / n[:, None]
-        mu_d = wf @ obs / n[:, None]
-        xs, xd = src - mu_s[:, None], obs[None] - mu_d[:, None]
-        C = np.swapaxes(wf[..., None] * xd, 1, 2) @ xs / n[:, None, None]
-        U, D, Vt = np.linalg.svd(C)
-        e = np.sign(np.linalg.det(U) * np.linalg.det(Vt))
-        e = np.where(e == 0, 1.0, e)
-        E = np.ones((len(act), 3))
-        E[:, 2] = e
-        R = (U * E[:, None, :]) @ Vt
-        var_s = (wf * (xs ** 2).sum(-1)).sum(1) / n
-        sc = np.clip((D * E).sum(1) / np.maximum(var_s, 1e-18), cfg.scale_min, cfg.scale_max)
-        t = mu_d - sc[:, None] * (R @ mu_s[:, :, None])[:, :, 0]
+        sc, R, t = weighted_umeyama(comp_pad[j], obs, w.astype(float), (cfg.scale_min, cfg.scale_max))
         S_new = np.zeros_like(Sa)
         S_new[:, :3, :3] = sc[:, None, None] * R
         S_new[:, :3, 3] = t
@@ -239,20 +225,36 @@ def scaled_icp(obs: np.ndarray, comp: np.ndarray, S0: np.ndarray, config: Regist
     return (S[0], iters[0]) if single else (S, iters)
 
 
-def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool = True) -> tuple[float, np.ndarray, np.ndarray]:
-    """Least-squares similarity dst ≈ s R src + t (Umeyama 1991). src, dst: (N, 3) → s, R (3, 3), t (3,)."""
-    mu_s, mu_d = src.mean(0), dst.mean(0)
-    xs, xd = src - mu_s, dst - mu_d
-    C = xd.T @ xs / len(src)
+def weighted_umeyama(src: np.ndarray, dst: np.ndarray, w: np.ndarray,
+                     scale_bounds: tuple[float, float] = (0.0, np.inf)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weighted least-squares similarity dst ≈ s R src + t (Umeyama 1991), batched over B fits.
+
+    src: (B, N, 3); dst: (N, 3), shared by the fits; w: (B, N) weights (0/1: the correspondences).
+    Returns s (B,) clipped to scale_bounds ((1, 1): rigid), R (B, 3, 3) proper rotations, t (B, 3).
+    The one implementation: :func:`scaled_icp`'s step and :func:`umeyama`."""
+    n = w.sum(1)
+    mu_s = (w[:, None, :] @ src)[:, 0] / n[:, None]
+    mu_d = w @ dst / n[:, None]
+    xs, xd = src - mu_s[:, None], dst[None] - mu_d[:, None]
+    C = np.swapaxes(w[..., None] * xd, 1, 2) @ xs / n[:, None, None]
     U, D, Vt = np.linalg.svd(C)
-    E = np.eye(3)
-    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
-        E[2, 2] = -1.0
-    R = U @ E @ Vt
-    var_s = (xs ** 2).sum() / len(src)
-    s = float(np.trace(np.diag(D) @ E) / var_s) if with_scale and var_s > 0 else 1.0
-    t = mu_d - s * R @ mu_s
-    return s, R, t
+    e = np.sign(np.linalg.det(U) * np.linalg.det(Vt))
+    e = np.where(e == 0, 1.0, e)
+    E = np.ones((len(src), 3))
+    E[:, 2] = e
+    R = (U * E[:, None, :]) @ Vt
+    var_s = (w * (xs ** 2).sum(-1)).sum(1) / n
+    sc = np.clip((D * E).sum(1) / np.maximum(var_s, 1e-18), *scale_bounds)
+    t = mu_d - sc[:, None] * (R @ mu_s[:, :, None])[:, :, 0]
+    return sc, R, t
+
+
+def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool = True) -> tuple[float, np.ndarray, np.ndarray]:
+    """Least-squares similarity dst ≈ s R src + t (:func:`weighted_umeyama` with unit weights).
+    src, dst: (N, 3) → s, R (3, 3), t (3,)."""
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
+    s, R, t = weighted_umeyama(src[None], dst, np.ones((1, len(src))), (0.0, np.inf) if with_scale else (1.0, 1.0))
+    return float(s[0]), R[0], t[0]
 
 
 # --------------------------------------------------------------------------------------------
