@@ -10,6 +10,7 @@ Writes into the results directory:
   high-occlusion scenes (o_aff ≥ 0.6) that every compared method has;
 * ``failure_flow.md`` — unsuccessful episodes by failure stage per method;
 * ``compute.md`` — median time per episode and per stage, episodes per minute.
+* (``targets.md`` — the grasp-stage issue's targets — is written by :mod:`atap.eval.targets`.)
 
 Counting rules (stated in every file):
 
