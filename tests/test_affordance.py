@@ -67,12 +67,12 @@ def test_eq2_affordance_hypotheses_transform_thresholded_points():
     assert gamma == 0.4 and PerceptionConfig().affordance.gamma_for("scissors") == 0.05
     hyps = [Hypothesis(make_T(rot_z(a), [0.45, 0.0, 0.0]), alpha, 1, 0, 0, 0, np.zeros((0, 3)), np.zeros((0, 3)))
             for a, alpha in ((0.0, 1.0), (np.pi, 1.1))]
-    A = affordance_hypotheses(c, s, gamma, hyps)
-    keep = s >= gamma
+    keep = affordance_mask(s, gamma)
+    A = affordance_hypotheses(np.stack([h.transform(c.points) for h in hyps]), keep)
     assert len(A) == 2 and A[0].shape == (keep.sum(), 3)
     for h, a in zip(hyps, A):
         assert np.allclose(a, apply(h.T_reg, h.alpha * c.points[keep]))
     # same points, opposite placements: centroids on both sides of the mug axis
     assert A[0].mean(0)[0] > 0.45 > A[1].mean(0)[0]
-    with pytest.raises(PerceptionError, match="shape"):
-        affordance_hypotheses(c, s[:-1], gamma, hyps)
+    with pytest.raises(PerceptionError, match="mask"):
+        affordance_hypotheses(np.stack([h.transform(c.points) for h in hyps]), keep[:-1])

@@ -3,6 +3,8 @@ what a session records or decides."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from atap.episode.config import ATAPConfig
 from atap.episode.decisions import NextView
 from atap.episode.methods import build_method
@@ -57,3 +59,19 @@ def test_icp_steps_are_weighted_umeyama(monkeypatch):
     snaps.clear()
     _first_step("mug-pour", 0, [snaps.append])
     assert [h.alpha for h in snaps[0].hypotheses] != alphas
+
+
+def test_registration_places_the_affordance_with_eq2(monkeypatch):
+    """A_t^(k) (Eq. 2) comes from atap.perception.affordance.affordance_hypotheses: shifting its output
+    moves every hypothesis' affordance points in the session."""
+    import atap.perception.registration as registration
+
+    snaps = []
+    _first_step("mug-pour", 0, [snaps.append])
+    before = [h.affordance.mean(axis=0) for h in snaps[0].hypotheses]
+    real = registration.affordance_hypotheses
+    monkeypatch.setattr(registration, "affordance_hypotheses", lambda X, m: real(X, m) + [0.0, 0.0, 0.05])
+    snaps.clear()
+    _first_step("mug-pour", 0, [snaps.append])
+    after = [h.affordance.mean(axis=0) for h in snaps[0].hypotheses]
+    assert not any(np.allclose(a, b) for a, b in zip(after, before))

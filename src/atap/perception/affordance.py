@@ -9,14 +9,13 @@ smoothly off it, 0 far away. It is a label transfer, not a learned predictor.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from atap.errors import ConfigError, PerceptionError
 from atap.perception.config import AffordanceConfig
-from atap.perception.types import Completion, Hypothesis
+from atap.perception.types import Completion
 
 
 @runtime_checkable
@@ -77,15 +76,14 @@ def affordance_mask(scores: np.ndarray, gamma: float) -> np.ndarray:
     return np.asarray(scores) >= gamma
 
 
-def affordance_hypotheses(completion: Completion, scores: np.ndarray, gamma: float,
-                          hypotheses: Sequence[Hypothesis]) -> list[np.ndarray]:
-    """Eq. (2): A_t^(k) = { T_reg^(k)(α^(k) p_j) | p_j ∈ P̂_comp, s_j ≥ γ } for each hypothesis.
+def affordance_hypotheses(registered: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Eq. (2): A_t^(k) = { T_reg^(k)(α^(k) p_j) | p_j ∈ P̂_comp, s_j ≥ γ } for each hypothesis k.
 
-    completion: canonical cloud (N, 3); scores: (N,) s_j; returns one (M, 3) base-frame array per
-    hypothesis (the same M points under each registration: the scores do not change).
-    """
-    s = np.asarray(scores, float)
-    if s.shape != (len(completion.points),):
-        raise PerceptionError(f"scores must have shape ({len(completion.points)},), got {s.shape}")
-    p = np.asarray(completion.points, float)[affordance_mask(s, gamma)]
-    return [h.transform(p) for h in hypotheses]
+    registered: (K, N, 3) the completion under each registration, T_reg^(k)(α^(k) P̂_comp) (base frame);
+    mask: (N,) bool s_j ≥ γ (:func:`affordance_mask`). Returns (K, M, 3): the same M points under each
+    registration (the scores do not change). Registration calls it for every hypothesis it refines."""
+    X, m = np.asarray(registered, float), np.asarray(mask, bool)
+    if X.ndim != 3 or X.shape[2] != 3 or m.shape != (X.shape[1],):
+        raise PerceptionError(f"affordance_hypotheses needs registered (K, N, 3) and mask (N,), got {X.shape} and "
+                              f"{m.shape}")
+    return X[:, m]

@@ -40,6 +40,7 @@ from scipy.spatial import cKDTree
 
 from atap.errors import PerceptionError
 from atap.observation import Observation
+from atap.perception.affordance import affordance_hypotheses
 from atap.perception.cloud import FreeSpace
 from atap.perception.config import RegistrationConfig
 from atap.perception.hypotheses import RawHypothesis, coarse_poses, select_hypotheses
@@ -342,10 +343,11 @@ class MultiHypothesisRegistration:
             S, iters = scaled_icp(obs, P, S0[starts], cfg, tree, exclude=ghost0)
             F, G, R, rho, ghost = self._score(S, P, tree, obs, scene)
             X = _sim_apply(S, np.broadcast_to(P, (len(S),) + P.shape))
+            A = affordance_hypotheses(X, amask)                                                 # Eq. (2)
             for b, i in enumerate(starts):
                 raw.append(RawHypothesis(S=S[b], F=float(F[b]), G=float(G[b]), R=float(R[b]), rho=float(rho[b]),
                                          aff_ghost=float(ghost[b][amask].mean()), completion_index=ci,
-                                         aff_points=X[b][amask], points=X[b], icp_iters=int(iters[b]),
+                                         aff_points=A[b], points=X[b], icp_iters=int(iters[b]),
                                          coarse_rho=float(rho0[i])))
         order, counts, dropped, sel_notes = select_hypotheses(raw, cfg)
         notes += sel_notes
