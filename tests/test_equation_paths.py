@@ -4,6 +4,7 @@ what a session records or decides."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from atap.episode.config import ATAPConfig
 from atap.episode.decisions import NextView
@@ -75,3 +76,32 @@ def test_registration_places_the_affordance_with_eq2(monkeypatch):
     _first_step("mug-pour", 0, [snaps.append])
     after = [h.affordance.mean(axis=0) for h in snaps[0].hypotheses]
     assert not any(np.allclose(a, b) for a, b in zip(after, before))
+
+
+def test_view_scores_use_expected_posterior_entropy(monkeypatch):
+    """ΔH(v) = H_t − Ĥ_{t+1}(v) with Ĥ from atap.planning.nbv.expected_posterior_entropy: with Ĥ = 0 the
+    chosen view's ΔH is H_t itself."""
+    import atap.planning.nbv as nbv
+
+    monkeypatch.setattr(nbv, "expected_posterior_entropy", lambda w, q, eps=1e-6: np.zeros(q.shape[1]))
+    session, decision = _first_step("mug-pour", 0)
+    assert isinstance(decision, NextView)
+    assert decision.scores["delta_H"] == session.trace[0].H_t > 0
+
+
+def test_grasp_ranking_uses_phi_cen_and_phi_near(monkeypatch):
+    """Q(g) = λ1 s + λ2 φ_cen + λ3 φ_near with atap.grasping.ranking.phi_cen / phi_near: zeroing them
+    leaves Q = λ1 s in the session's grasp decision."""
+    import atap.grasping.ranking as ranking
+
+    zero = lambda C, A, sigma: np.zeros(len(C))  # noqa: E731
+    monkeypatch.setattr(ranking, "phi_cen", zero)
+    monkeypatch.setattr(ranking, "phi_near", zero)
+    world, sc = sample_scene("mug-pour", 0)
+    try:
+        session = build_method("fixed-view", ATAPConfig(), world, sc).start(sc.task.instruction, world.observe())
+        d = session.step()
+    finally:
+        world.close()
+    assert d.ok and d.terms["phi_cen"] == d.terms["phi_near"] == 0.0
+    assert d.Q == pytest.approx(ATAPConfig().ranking.lambdas[0] * d.terms["s"])
