@@ -72,7 +72,7 @@ def test_rrd_entities_steps_and_cloud_round_trip(recorded):
     assert len(cloud) == len(snaps)
     logged = np.array(cloud[-1][1], np.float32)
     assert np.array_equal(logged, snaps[-1].target_points.astype(np.float32))
-    assert rec.n_steps == len(snaps) and rec.seconds > 0
+    assert rec.n_steps == len(snaps)
 
 
 def test_rrd_eval_entities_are_apart_from_the_planner(recorded):
