@@ -293,7 +293,7 @@ def test_errors_and_registry():
         gen.generate(np.zeros((5, 3)), None, np.random.default_rng(0))
     with pytest.raises(ConfigError, match="antipodal"):
         make_grasp_generator("anygrasp")
-    with pytest.raises(ConfigError, match="known fields"):
+    with pytest.raises(ConfigError, match="valid keys"):
         make_grasp_generator("antipodal", nope=1)
     with pytest.raises(ConfigError):
         AntipodalConfig(friction_coef=-1.0)

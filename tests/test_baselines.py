@@ -164,10 +164,10 @@ def test_recon_gain_prefers_the_unseen_side():
 def test_ground_affordance_labels_only_observed_points_near_the_part():
     f = side_frame(np.pi)                      # camera on the −x side: the −x face is visible
     P = observed_points(f)
-    lab = ground_affordance(P, box_hypothesis((0, -1.0)))
+    lab = ground_affordance(P, box_hypothesis((0, -1.0)), 0.01)
     assert lab.sum() > 50 and np.all(np.abs(P[lab, 0] - (BOX_C[0] - 0.04)) < 0.006)
-    assert not ground_affordance(P, box_hypothesis((0, 1.0))).any()       # hidden +x face: nothing grounded
-    assert not ground_affordance(P + [0, 0, 0.5], box_hypothesis((0, -1.0))).any()   # far from the model
+    assert not ground_affordance(P, box_hypothesis((0, 1.0)), 0.01).any()       # hidden +x face: nothing grounded
+    assert not ground_affordance(P + [0, 0, 0.5], box_hypothesis((0, -1.0)), 0.01).any()   # far from the model
 
 
 def test_fixed_view_grasps_on_visible_affordance_or_falls_back():
@@ -271,7 +271,7 @@ def test_oracle_chooses_a_view_with_more_gt_affordance(scenes):
     vis = gt_visible_from(world, scene.target_id, [T0, decision.T_base_cam])
     assert vis[1].sum() > vis[0].sum()
     assert decision.scores["new_visible"] == (vis[1] & ~vis[0]).sum() > 0
-    assert session.last_plan.grasp_affordance.source == "oracle-gt"
+    assert session.force_grasp("test").affordance_source == "oracle-gt"   # its grasp is ranked on the GT part
 
 
 def _check_result(res, method: str, cfg: ATAPConfig):

@@ -21,10 +21,11 @@ from atap.cli import main as cli_main
 from atap.episode.config import ATAPConfig
 from atap.episode.methods import effective_config
 from atap.errors import ConfigError
-from atap.eval.bench import base_row, plan_episodes, run_bench
+from atap.eval.bench import base_row, load_study_config, plan_episodes, run_bench, study_hash
 from atap.eval.executors import InlineExecutor, run_all
 from atap.eval.results import (RESULTS_FILE, ResultsWriter, dumps_row, read_results, read_runs,
                                strip_nondeterministic)
+from atap.sim.sim_config import SimConfig
 
 REPO = Path(__file__).resolve().parents[1]
 RAISES_SEED = 13     #: the fake episode raises for this seed
@@ -70,8 +71,29 @@ def test_plan_validates_and_keys_include_config_hash():
     assert other[0].key != specs[0].key and other[0].config["planner"]["T"] == 3
     # atap-no-active runs with T = 0 whatever T is asked for: same effective config, same key
     assert other[1].key == specs[1].key and other[1].config["planner"]["T"] == 0
-    assert specs[0].key == f"knife-cut/0/atap/{ATAPConfig().hash()}"
-    assert specs[1].config_hash == effective_config("atap-no-active", ATAPConfig()).hash() != specs[0].config_hash
+    sim = SimConfig().to_dict()
+    assert specs[0].key == f"knife-cut/0/atap/{study_hash(ATAPConfig().to_dict(), sim)}"
+    assert specs[1].config_hash == study_hash(effective_config("atap-no-active", ATAPConfig()).to_dict(), sim) \
+        != specs[0].config_hash
+
+
+def test_world_configs_are_in_the_row_and_its_hash(tmp_path):
+    """World, scene and execution configs enter the key: a changed world never resumes into old rows."""
+    base = _specs([0], methods=("atap",))[0]
+    for override in ("world.depth_noise_rel=0.01", "scene.keep_out=0.05", "execution.grasp_force=30"):
+        config, sim = load_study_config(None, [override, "planner.T=2"])
+        spec = plan_episodes(["knife-cut"], [0], ["atap"], config, sim=sim)[0]
+        section, rest = override.split(".", 1)
+        field_name, value = rest.split("=")
+        assert spec.sim[section][field_name] == float(value) and spec.config["planner"]["T"] == 2
+        assert spec.key != base.key and base_row(spec)["sim"] == spec.sim
+    cfg_file = tmp_path / "study.yaml"
+    cfg_file.write_text("planner: {T: 2}\nworld: {depth_noise_rel: 0.01}\n")
+    config, sim = load_study_config(str(cfg_file))
+    assert config.planner.T == 2 and sim.world.depth_noise_rel == 0.01 and sim.scene == SimConfig().scene
+    assert SimConfig.from_dict(json.loads(json.dumps(sim.to_dict()))) == sim
+    with pytest.raises(ConfigError, match="unknown field"):
+        load_study_config(None, ["world.nope=1"])
 
 
 def test_baseline_section_override_changes_only_that_baselines_key():
@@ -254,7 +276,8 @@ def test_resume_after_sigkill_has_every_episode_once(killed_and_resumed):
         if row["status"] == "ok":
             assert row["steps"] == 0 and row["o_aff_bin"] in ("low", "moderate", "high")
             assert row["timings"]["episode"] > 0
-            assert row["config_hash"] == effective_config("atap-no-active", ATAPConfig()).hash()
+            assert row["config_hash"] == study_hash(effective_config("atap-no-active", ATAPConfig()).to_dict(),
+                                                      SimConfig().to_dict())
 
 
 def test_ray_cluster_gives_the_same_rows_as_local(killed_and_resumed, tmp_path):

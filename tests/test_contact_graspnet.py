@@ -79,7 +79,7 @@ def test_cgn_offset_matches_panda_hand():
 
 def test_config_validation_and_registry():
     assert "contact-graspnet" in GRASP_GENERATORS
-    with pytest.raises(ConfigError, match="unknown field"):
+    with pytest.raises(ConfigError, match="unknown keys"):
         ContactGraspNetConfig.from_dict({"friction_coef": 0.5})
     with pytest.raises(ConfigError, match="input_frame"):
         ContactGraspNetConfig(input_frame="world")

@@ -128,7 +128,7 @@ def test_imagined_surface_only_where_the_views_missed_it():
     def imagined(config):
         s = Session.__new__(Session)
         s.config = config
-        s.state = SimpleNamespace(points=observed, view_ids=np.zeros(len(observed), int),
+        s._state = SimpleNamespace(points=observed, view_ids=np.zeros(len(observed), int),
                                   hypotheses=[SimpleNamespace(points=comp)])
         rec = StepRecord(t=0, n_frames=1, hypotheses=[], H_t=0.0, r_t=0.0, decision="")
         return s._imagined_points(SimpleNamespace(k_star=0), comp, rec)

@@ -58,7 +58,7 @@ def test_affordance_gate_ranks_contacts_on_A_ver_first():
     A = np.stack([np.array([0.0, y, 0.0]) for y in np.linspace(-0.02, 0.02, 21)])   # a 4 cm handle along y
     body = _with_contacts((0.018, 0.0, 0.0), 1.0)         # stable body grasp 1.8 cm off the handle
     handle = _with_contacts((0.0, 0.0, 0.0), 0.2)          # weak grasp with both contacts on the handle
-    q_body, q_handle = [float(grasp_score_Q(c.quality, phi_cen(c.center[None], A), phi_near(c.center[None], A))[0])
+    q_body, q_handle = [float(grasp_score_Q(c.quality, phi_cen(c.center[None], A, 0.05), phi_near(c.center[None], A, 0.01), (0.6, 0.3, 0.1))[0])
                         for c in (body, handle)]
     assert q_body > q_handle                                # the paper's soft Q(g) prefers the body grasp
     gated = rank_grasps([body, handle], A)
@@ -83,8 +83,8 @@ def test_empty_affordance_terms_are_zero_and_reported():
             assert r.terms["affordance_empty"] is True and np.isnan(r.terms["d_cen"])
             assert all(isinstance(float(v), float) for v in r.terms.values())
             assert r.Q == pytest.approx(0.6 * r.terms["s"])
-    assert phi_cen(np.zeros((2, 3)), np.zeros((0, 3))).tolist() == [0.0, 0.0]
-    assert phi_near(np.zeros((2, 3)), np.zeros((0, 3))).tolist() == [0.0, 0.0]
+    assert phi_cen(np.zeros((2, 3)), np.zeros((0, 3)), 0.05).tolist() == [0.0, 0.0]
+    assert phi_near(np.zeros((2, 3)), np.zeros((0, 3)), 0.01).tolist() == [0.0, 0.0]
     assert rank_grasps([], None) == []
 
 
@@ -141,6 +141,6 @@ def test_ranking_config_validation():
         RankingConfig(lambdas=(0.6, -0.3, 0.1))
     with pytest.raises(ConfigError):
         RankingConfig(sigma_c=0.0)
-    with pytest.raises(ConfigError, match="known fields"):
+    with pytest.raises(ConfigError, match="valid keys"):
         RankingConfig.from_dict({"lambda1": 0.6})
     assert RankingConfig.from_dict(RankingConfig().to_dict()) == RankingConfig()

@@ -20,6 +20,7 @@ from atap.perception.types import TaskSpec
 from synthetic import flat_tool_trial, lying_mug_trial, mug_trial, render, rot_z, top_view_pose
 
 TASK = TaskSpec("mug", "handle", "mug-pour")
+PAPER_SIGMA = (RegistrationConfig().sigma_scale, RegistrationConfig().sigma_floor)   # Eq. 4: 0.5, 0.01
 
 
 # ------------------------------------------------------------------ Eqs. (3)–(5), hand-computed
@@ -27,16 +28,16 @@ TASK = TaskSpec("mug", "handle", "mug-pour")
 def test_reliability_eq3_hand_computed():
     rho = registration_reliability([0.9, 0.8], [0.1, 0.2], [0.004, 0.006], 0.3, 0.5)
     assert np.allclose(rho, [-(0.1 + 0.03 + 0.002), -(0.2 + 0.06 + 0.003)])
-    assert registration_reliability(1.0, 0.0, 0.0) == 0.0
+    assert registration_reliability(1.0, 0.0, 0.0, 0.3, 0.5) == 0.0
 
 
 def test_weights_and_entropy_hand_computed():
     # σ = 0.5 (−0.132 + 0.263) = 0.0655 → w1 = 1 / (1 + e^-2)
-    w = hypothesis_weights([-0.132, -0.263])
+    w = hypothesis_weights([-0.132, -0.263], *PAPER_SIGMA)
     assert np.allclose(w, [1 / (1 + np.exp(-2)), 1 - 1 / (1 + np.exp(-2))])
     assert hypothesis_entropy(w) == pytest.approx(0.3653, abs=1e-4)
     # K = 3: σ = 0.1 → w ∝ (1, e^-1, e^-2)
-    w3 = hypothesis_weights([-0.1, -0.2, -0.3])
+    w3 = hypothesis_weights([-0.1, -0.2, -0.3], *PAPER_SIGMA)
     e = np.exp([0.0, -1.0, -2.0])
     assert np.allclose(w3, e / e.sum())
     assert hypothesis_entropy(w3) == pytest.approx(0.8324, abs=1e-4)
@@ -44,19 +45,19 @@ def test_weights_and_entropy_hand_computed():
 
 def test_sigma_floor_and_single_hypothesis():
     # range 0.004 → 0.5 · range = 0.002 < floor 0.01 → w ∝ (1, e^-0.4)
-    w = hypothesis_weights([-0.100, -0.104])
+    w = hypothesis_weights([-0.100, -0.104], *PAPER_SIGMA)
     assert w[0] == pytest.approx(1 / (1 + np.exp(-0.4)))
     assert hypothesis_entropy(w) == pytest.approx(0.6735, abs=1e-4)
-    assert np.allclose(hypothesis_weights([-0.5]), [1.0])
+    assert np.allclose(hypothesis_weights([-0.5], *PAPER_SIGMA), [1.0])
     assert hypothesis_entropy([1.0]) == 0.0
-    assert hypothesis_entropy(hypothesis_weights([-0.2, -0.2])) == pytest.approx(np.log(2))
+    assert hypothesis_entropy(hypothesis_weights([-0.2, -0.2], *PAPER_SIGMA)) == pytest.approx(np.log(2))
 
 
 def test_entropy_trap_distinct_hypotheses_never_below_tau_H():
     """With the adaptive temperature, K >= 2 distinct hypotheses keep H_t far above τ_H = 0.1."""
     rng = np.random.default_rng(0)
     for K, bound in ((2, 0.36), (3, 0.6)):
-        H = [hypothesis_entropy(hypothesis_weights(-rng.random(K) * rng.choice([0.001, 0.1, 1.0])))
+        H = [hypothesis_entropy(hypothesis_weights(-rng.random(K) * rng.choice([0.001, 0.1, 1.0]), *PAPER_SIGMA))
              for _ in range(300)]
         assert min(H) > bound
 
@@ -124,7 +125,7 @@ def test_same_placement_merges_to_one_with_zero_entropy():
     raw = [_raw([0.5, 0.06, 0.05], -0.010), _raw([0.5, 0.065, 0.05], -0.012)]
     order, counts, dropped, _ = select_hypotheses(raw, cfg)
     assert order == [0] and counts == [2] and dropped["merged"] == 1
-    w = hypothesis_weights([raw[i].rho for i in order])
+    w = hypothesis_weights([raw[i].rho for i in order], *PAPER_SIGMA)
     assert hypothesis_entropy(w) == 0.0
 
 
@@ -133,7 +134,7 @@ def test_opposite_placements_stay_distinct():
     raw = [_raw([0.5, 0.06, 0.05], -0.010), _raw([0.5, -0.06, 0.05], -0.011)]
     order, counts, _, _ = select_hypotheses(raw, cfg)
     assert sorted(order) == [0, 1] and counts == [1, 1]
-    assert hypothesis_entropy(hypothesis_weights([raw[i].rho for i in order])) > 0.36
+    assert hypothesis_entropy(hypothesis_weights([raw[i].rho for i in order], *PAPER_SIGMA)) > 0.36
 
 
 def test_refutation_by_free_space_and_by_fit():
@@ -236,18 +237,20 @@ def trial_frames():
 def test_pipeline_state_contents_and_determinism(trial_frames):
     tr, top, side = trial_frames
     pp = PerceptionPipeline()
-    st = pp.update([top.obs], [top.target], [top.others], TASK)
+    st = pp.step(top.obs, top.target, top.others, TASK)
     assert st.n_views == 1 and len(st.points) == len(st.view_ids) > 100
     assert len(st.boxes) == 1 and set(st.timings) >= {"completion", "registration", "affordance", "cloud"}
     assert 1 <= len(st.hypotheses) <= 3 and np.isclose(st.weights.sum(), 1.0)
     assert all(h.affordance_points.shape[1] == 3 and len(h.affordance_points) > 20 for h in st.hypotheses)
     assert [h.rho for h in st.hypotheses] == sorted([h.rho for h in st.hypotheses], reverse=True)
     assert st.gamma == 0.4 and len(st.scores[0]) == len(st.completions[0].points)
-    st2 = pp.update([top.obs, side.obs], [top.target, side.target], [top.others, side.others], TASK)
+    st2 = pp.step(side.obs, side.target, side.others, TASK)
     assert st2.n_views == 2 and set(np.unique(st2.view_ids)) == {0, 1}
     import json
     json.dumps(st2.summary())
-    again = PerceptionPipeline().update([top.obs, side.obs], [top.target, side.target], [[], []], TASK)
+    again = PerceptionPipeline()
+    again.add_frame(top.obs, top.target)
+    again = again.step(side.obs, side.target, [], TASK)
     assert np.array_equal(again.hypotheses[0].T_reg, st2.hypotheses[0].T_reg)
 
 
@@ -256,7 +259,7 @@ def test_pipeline_empty_mask_then_recovery(trial_frames):
     pp = PerceptionPipeline()
     with pytest.raises(EmptyMaskError, match="not visible"):
         pp.step(top.obs, np.zeros_like(top.target), [], TASK)
-    assert pp.n_frames == 1 and "no target points" in pp.notes[0]
+    assert len(pp.frames) == len(pp.target_masks) == 1 and "no target points" in pp.notes[0]
     st = pp.step(side.obs, side.target, [], TASK)  # the first frame still gives free space
     assert st.hypotheses and set(np.unique(st.view_ids)) == {1}
 
@@ -267,16 +270,12 @@ def test_pipeline_all_nan_depth_and_bad_masks(trial_frames):
     nan = Observation(top.obs.rgb, np.full_like(top.obs.depth, np.nan), top.obs.K, top.obs.T_base_cam)
     with pytest.raises(InvalidObservationError, match="no valid pixel"):
         pp.step(nan, top.target, [], TASK)
-    assert pp.n_frames == 1 and not pp.frames and "rejected" in pp.notes[0]
+    assert not pp.frames and not pp.target_masks and "rejected" in pp.notes[0]
     with pytest.raises(InvalidObservationError, match="shape"):
         pp.step(top.obs, top.target[:, :-1], [], TASK)
-    with pytest.raises(InvalidObservationError, match="one entry per frame"):
-        pp.update([top.obs], [], [], TASK)
-    # batch form: the bad frame is skipped with a note, view ids stay the caller's frame indices
-    st = PerceptionPipeline().update([nan, top.obs], [top.target, top.target], [[], []], TASK)
-    assert set(np.unique(st.view_ids)) == {1} and any("rejected" in n for n in st.notes)
-    with pytest.raises(InvalidObservationError):
-        PerceptionPipeline().update([nan], [top.target], [[]], TASK)
+    # a rejected frame is not kept: the next frame's view id indexes the kept frames
+    st = pp.step(top.obs, top.target, [], TASK)
+    assert set(np.unique(st.view_ids)) == {0} and pp.frames[0] is top.obs and any("rejected" in n for n in st.notes)
     three = np.zeros_like(top.target)
     v, u = np.nonzero(top.target)
     three[v[:3], u[:3]] = True

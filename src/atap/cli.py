@@ -102,21 +102,20 @@ SPLITS = {"dev": "0-99", "test": "1000-1099"}
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from atap.episode.config import load_config
     from atap.episode.methods import METHODS
-    from atap.eval.bench import plan_episodes, run_bench
+    from atap.eval.bench import load_study_config, plan_episodes, run_bench
 
     if args.split and args.seeds is not None:
         raise ConfigError(f"give --split {args.split} or --seeds, not both")
     seeds = args.seeds if args.seeds is not None else _seeds(SPLITS[args.split or "dev"])
-    config = load_config(args.config, args.set)
+    config, sim = load_study_config(args.config, args.set)
     methods = args.methods if args.methods else list(METHODS)
     if args.rrd_dir:
         from atap.eval.viewer import require_rerun
 
         require_rerun()   # fail before any episode runs
     specs = plan_episodes(args.tasks, seeds, methods, config, objects_file=args.objects,
-                          with_trace=args.artifacts, rrd_dir=args.rrd_dir)
+                          with_trace=args.artifacts, rrd_dir=args.rrd_dir, sim=sim)
     summary = run_bench(specs, args.out, executor=args.executor, workers=args.workers, ray_address=args.ray_address,
                         retries=args.retries, artifacts=args.artifacts, retry_errors=args.retry_errors,
                         progress=not args.quiet,
@@ -196,9 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local process pool (default), Ray tasks, or inline (this process, debugging)")
     s.add_argument("--ray-address", default=None, help="existing Ray cluster (default: start a local one)")
     s.add_argument("--objects", default=None, help="YAML user-object spec: scenes use these objects")
-    s.add_argument("--config", default=None, help="YAML config (any subset of sections)")
+    s.add_argument("--config", default=None,
+                   help="YAML config (any subset of the ATAP sections and of world / scene / execution)")
     s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="config override, repeatable (e.g. --set planner.T=3)")
+                   help="config override, repeatable (e.g. --set planner.T=3, --set world.depth_noise_rel=0.01)")
     s.add_argument("--artifacts", action="store_true", help="also write each episode's full JSON (with trace)")
     s.add_argument("--rrd-dir", default=None, metavar="DIR",
                    help="also write one rerun recording per episode into DIR (needs atap[viewer]; off by default)")

@@ -5,20 +5,19 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
-import yaml
-
+from atap.config_io import DictConfig, apply_overrides, read_yaml_mapping
 from atap.errors import ConfigError
 from atap.grasping.config import AntipodalConfig, RankingConfig, SingleViewConfig
-from atap.perception.config import PerceptionConfig, _Stage
+from atap.perception.config import PerceptionConfig
 from atap.planning.baselines import GroundingConfig
 from atap.planning.config import PlannerConfig
 from atap.planning.recon import ReconConfig
 
 
 @dataclass(frozen=True)
-class OracleConfig(_Stage):
+class OracleConfig(DictConfig):
     """Stopping rule of the ``oracle-nbv`` bound (its planner lives in :mod:`atap.episode.oracle`)."""
 
     seen_fraction: float = 0.8
@@ -30,7 +29,7 @@ class OracleConfig(_Stage):
 
 
 @dataclass(frozen=True)
-class ATAPConfig:
+class ATAPConfig(DictConfig):
     """Configuration of an ATAP session (and of each benchmark method built on it)."""
 
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
@@ -91,10 +90,6 @@ class ATAPConfig:
     seed: int = 0
     """Seed of the session's numpy Generator (grasp sampling)."""
 
-    _SECTIONS = {"perception": PerceptionConfig, "planner": PlannerConfig,
-                 "single_view": SingleViewConfig, "antipodal": AntipodalConfig, "ranking": RankingConfig,
-                 "recon": ReconConfig, "grounding": GroundingConfig, "oracle": OracleConfig}
-
     def __post_init__(self) -> None:
         if self.feasibility not in ("perceived", "gt"):
             raise ConfigError(f"ATAPConfig.feasibility={self.feasibility!r}: choose 'perceived' or 'gt'")
@@ -108,62 +103,19 @@ class ATAPConfig:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")
 
-    def to_dict(self) -> dict:
-        d = {name: getattr(self, name).to_dict() for name in self._SECTIONS}
-        d.update({f.name: getattr(self, f.name) for f in fields(self) if f.name not in self._SECTIONS})
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "ATAPConfig":
-        d = dict(d or {})
-        unknown = set(d) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ConfigError(f"unknown config sections {sorted(unknown)}; known: {sorted(f.name for f in fields(cls))}")
-        kw = {}
-        for name, sub in cls._SECTIONS.items():
-            if name in d:
-                kw[name] = sub.from_dict(d.pop(name))
-        return cls(**kw, **d)
-
     def hash(self) -> str:
         """Short stable hash of the effective config (part of a benchmark row's key)."""
         return hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True, default=str).encode()).hexdigest()[:10]
 
     def with_overrides(self, overrides: list[str] | None) -> "ATAPConfig":
         """Apply ``section.field=value`` (or ``field=value``) overrides; values are parsed as YAML."""
-        d = self.to_dict()
-        for item in overrides or []:
-            if "=" not in item:
-                raise ConfigError(f"override {item!r} must look like section.field=value, e.g. planner.T=3")
-            key, raw = item.split("=", 1)
-            value = yaml.safe_load(raw)
-            *path, last = key.strip().split(".")
-            node = d
-            for p in path:
-                if not isinstance(node, dict) or p not in node:
-                    raise ConfigError(f"override {item!r}: unknown section {p!r}; known: {sorted(d)}")
-                node = node[p]
-            if not isinstance(node, dict) or last not in node:
-                known = sorted(node) if isinstance(node, dict) else []
-                raise ConfigError(f"override {item!r}: unknown field {last!r}; known: {known}")
-            node[last] = value
-        return ATAPConfig.from_dict(d)
+        return ATAPConfig.from_dict(apply_overrides(self.to_dict(), overrides))
 
     def replace(self, **kw) -> "ATAPConfig":
         return replace(self, **kw)
 
 
 def load_config(path: str | None, overrides: list[str] | None = None) -> ATAPConfig:
-    """ATAPConfig from a YAML file (any subset of sections) plus overrides."""
-    base = ATAPConfig()
-    if path:
-        try:
-            with open(path) as f:
-                data = yaml.safe_load(f) or {}
-        except OSError as e:
-            raise ConfigError(f"cannot read config file {path!r}: {e}") from e
-        if not isinstance(data, dict):
-            raise ConfigError(f"config file {path!r} must hold a mapping of sections, got {type(data).__name__}")
-        base = ATAPConfig.from_dict({**base.to_dict(), **{k: {**base.to_dict().get(k, {}), **v}
-                                                          if isinstance(v, dict) else v for k, v in data.items()}})
-    return base.with_overrides(overrides)
+    """ATAPConfig from a YAML file (any subset of sections and fields; the rest keep their defaults)
+    plus ``section.field=value`` overrides."""
+    return ATAPConfig.from_dict(read_yaml_mapping(path) if path else {}).with_overrides(overrides)

@@ -154,6 +154,7 @@ def record_episode(task: str, seed: int, out: str | Path, steps: int = 1, robot:
     planning on the recording reproduces its decision; that decision is stored in
     ``live_decision.json``.
     """
+    from atap.episode.sim_episode import drive_session
     from atap.perception.masks import make_mask_provider
     from atap.sim.scenes import sample_scene
 
@@ -178,15 +179,8 @@ def record_episode(task: str, seed: int, out: str | Path, steps: int = 1, robot:
                 return m
 
         session = ATAP(config, robot=robot_for(robot), mask_provider=_Tap()).start(scene.task.instruction, world.observe())
-        frames = [session.frames[0]]
-        decision = session.step()
-        while isinstance(decision, NextView) and len(frames) < steps:
-            if not world.move_camera_to(decision.T_base_cam).ok:
-                break
-            obs = world.observe()
-            frames.append(obs)
-            decision = session.step(obs)
-        for i, (obs, m) in enumerate(zip(frames, recorded)):
+        decision, _ = drive_session(session, world, max_frames=steps, on_unreachable="stop")
+        for i, (obs, m) in enumerate(zip(session.frames, recorded)):
             entries.append(write_frame(out, i, Observation(obs.rgb, obs.depth, obs.K, obs.T_base_cam, obs.T_base_ee), m))
         meta = {"format": FORMAT, "instruction": scene.task.instruction, "robot": robot, "frames": entries,
                 "source": {"task": task, "seed": seed}}

@@ -25,7 +25,7 @@ from atap.episode.decisions import GraspDecision, NextView
 from atap.episode.grasp_aware import add_grasp_view_term, grasp_support
 from atap.episode.snapshot import (SNAPSHOT_TOP_GRASPS, GraspSnapshot, Observer, StepSnapshot, hypothesis_snapshots,
                                    view_scores)
-from atap.errors import AtapError, ConfigError, EmptyMaskError, PerceptionError
+from atap.errors import AtapError, ConfigError, EmptyMaskError, InvalidObservationError, PerceptionError
 from atap.geometry.camera import backproject
 from atap.geometry.sampling import voxel_downsample
 from atap.geometry.transforms import apply
@@ -118,22 +118,38 @@ class Session:
         self.perception = PerceptionPipeline(config.perception)
         self.view_policy = view_policy if view_policy is not None else ViewPlanner(config.planner)
         self.grasp_generator = grasp_generator_for(config)
-        self.frames: list[Observation] = []
-        self.target_masks: list[np.ndarray] = []
-        self.other_masks: list[list[np.ndarray]] = []
         self.t = 0
         self.trace: list[StepRecord] = []
         self.notes: list[str] = []
-        self.state = None
+        self._state = None          # the latest PerceptionState
+        self._last_plan = None      # the latest PlanDecision
+        self._grasp_affordance: np.ndarray | None = None   # (M, 3) the set the grasp was ranked with
         self._scene_cache = None
-        self.last_plan = None
-        self.last_view_plan = None
-        self.grasp_affordance: np.ndarray | None = None
-        """(M, 3) the affordance set the grasp was ranked with (A_ver, or a baseline's override)."""
         self.done = False
         self._observers: list[Observer] = []
         if isinstance(robot, AnyPose):
             self.notes.append("no robot model given: every view and grasp is assumed reachable")
+
+    @property
+    def frames(self) -> list[Observation]:
+        """The episode's frames, in order (owned by the perception pipeline; read only)."""
+        return self.perception.frames
+
+    @property
+    def state(self):
+        """The latest :class:`~atap.perception.pipeline.PerceptionState` (None before the first step)."""
+        return self._state
+
+    def predicted_affordance(self) -> np.ndarray | None:
+        """(M, 3) the affordance the episode acted on: the set the grasp was ranked with (A_ver, or a
+        baseline's own); before a grasp was selected, or when that set is empty, the best hypothesis'
+        A^(k*) of the latest step. None without a perception state or hypothesis."""
+        if self._grasp_affordance is not None and len(self._grasp_affordance):
+            return self._grasp_affordance
+        if self._state is None or not self._state.hypotheses:
+            return None
+        plan = self._last_plan
+        return self._state.hypotheses[plan.k_star if plan is not None else 0].affordance_points
 
     def add_observer(self, fn: Observer) -> None:
         """Call ``fn(StepSnapshot)`` at the end of every later step (viewers, reports)."""
@@ -142,7 +158,7 @@ class Session:
     def _emit(self, plan, rec: "StepRecord", decision, grasps: GraspSnapshot | None = None) -> None:
         if not self._observers:
             return
-        state = self.state
+        state = self._state
         snap = StepSnapshot(t=rec.t, record=rec.to_dict(), observation=self.frames[-1], target_points=state.points,
                             scene_points=self.scene_points(), boxes=list(state.boxes),
                             hypotheses=hypothesis_snapshots(state, plan), k_star=int(plan.k_star), H_t=float(plan.H_t),
@@ -152,32 +168,32 @@ class Session:
 
     # ------------------------------------------------------------------ observations
     def add_observation(self, obs: Observation) -> None:
-        """Validate a frame, segment it and keep it (frames accumulate over the episode)."""
-        obs.validate()
+        """Segment a frame and hand it to perception, which validates and keeps it (frames accumulate
+        over the episode). A malformed frame raises InvalidObservationError and is not kept."""
+        if not isinstance(obs, Observation):
+            raise InvalidObservationError(f"expected an atap.observation.Observation, got {type(obs).__name__}")
         m = self.masks.masks(obs, self.task)
-        self.frames.append(obs)
-        self.target_masks.append(np.asarray(m.target, bool))
-        self.other_masks.append([np.asarray(o, bool) for o in m.others])
+        self.perception.add_frame(obs, m.target, m.others)
 
     # ------------------------------------------------------------------ the loop
     def step(self, obs: Observation | None = None) -> NextView | GraspDecision:
         """Ingest ``obs`` (if given), re-run perception, and decide: next view or grasp."""
         if self.done:
             raise AtapError("this session already returned its grasp; start a new one with ATAP.start")
+        t0 = time.perf_counter()
         if obs is not None:
             self.add_observation(obs)
         if not self.frames:
             raise AtapError("no observation yet: pass one to ATAP.start or session.step(obs)")
         notes: list[str] = []
-        t0 = time.perf_counter()
         try:
-            self.state = self.perception.update(self.frames, self.target_masks, self.other_masks, self.task)
+            self._state = self.perception.run(self.task)
         except (EmptyMaskError, PerceptionError) as e:
-            if self.state is None:
+            if self._state is None:
                 raise
             notes.append(f"perception update failed on frame {len(self.frames) - 1} ({type(e).__name__}: {e}); "
                          "kept the previous state")
-        state = self.state
+        state = self._state
         if isinstance(self.robot, PerceivedScene):        # feasibility from perception: hand it the scene
             self.robot.update_scene(state.points, self.scene_points(), state.boxes)
         notes.extend(getattr(state, "notes", []) or [])
@@ -187,7 +203,7 @@ class Session:
             hypotheses=tuple(state.hypotheses), weights=state.weights, frames=tuple(self.frames), boxes=tuple(state.boxes),
             checker=self.robot, t=self.t, target_points=state.points, H_t=state.entropy,
             stop_on_verified=not grasp_aware))
-        self.last_plan = plan
+        self._last_plan = plan
         timings.update(plan.timings)
         hyps = [_hypothesis_summary(h, w) for h, w in zip(state.hypotheses, state.weights)]
         rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=hyps, H_t=float(plan.H_t),
@@ -196,7 +212,6 @@ class Session:
         if grasp_aware:
             self._grasp_aware(plan, rec)
         if not plan.terminate:
-            self.last_view_plan = plan
             scores = plan.chosen_scores()
             scores.update(n_candidates=plan.n_candidates, n_feasible=plan.n_feasible)
             rec.decision, rec.view = "view", {"T_base_cam": np.round(plan.next_view, 6).tolist(), **scores}
@@ -217,16 +232,17 @@ class Session:
     def force_grasp(self, reason: str = "forced") -> GraspDecision:
         """Stop the view loop now (e.g. the chosen view could not be reached) and select the grasp
         from the latest perception state and verification partition."""
-        if self.last_plan is None:
+        plan = self._last_plan
+        if plan is None:
             raise AtapError("force_grasp needs one step() first")
-        rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=[], H_t=float(self.last_plan.H_t),
-                         r_t=float(self.last_plan.r_t), decision="grasp", termination=reason,
+        rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=[], H_t=float(plan.H_t),
+                         r_t=float(plan.r_t), decision="grasp", termination=reason,
                          notes=[f"view loop stopped early: {reason}"])
-        self.last_plan.reason = reason
-        decision, grasps = self._select_grasp(self.last_plan, rec)
+        plan.reason = reason
+        decision, grasps = self._select_grasp(plan, rec)
         self.trace.append(rec)
         self.done = True
-        self._emit(self.last_plan, rec, decision, grasps)
+        self._emit(plan, rec, decision, grasps)
         return decision
 
     # ------------------------------------------------------------------ grasping
@@ -252,7 +268,7 @@ class Session:
             rec.notes.append(f"grasp-aware stop: affordance verified and {'a top on-affordance grasp has every contact observed' if sup.supported else 'no on-affordance grasp to support'}")
             return
         if len(sup.contacts):
-            add_grasp_view_term(plan, sup.contacts, self.state.hypotheses[plan.k_star], self.state.boxes,
+            add_grasp_view_term(plan, sup.contacts, self._state.hypotheses[plan.k_star], self._state.boxes,
                                 self.frames[-1], cfg.planner, cfg.grasp_aware_weight)
         status = ("one has every contact observed" if sup.supported else
                  "none has every contact observed (affordance verified: kept looking)" if plan.verified else
@@ -264,17 +280,17 @@ class Session:
         """(M, 3) observed non-target points (clutter + table) near the target, for grasp collisions.
         Computed once per perception state (the feasibility model and the grasp generator share it)."""
         cached = self._scene_cache
-        if cached is not None and cached[0] is self.state and cached[1] == len(self.frames):
+        if cached is not None and cached[0] is self._state and cached[1] == len(self.frames):
             return cached[2]
-        c = self.state.points.mean(axis=0)
+        c = self._state.points.mean(axis=0)
         pts = []
-        for obs, tm in zip(self.frames, self.target_masks):
+        for obs, tm in zip(self.frames, self.perception.target_masks):
             p, _ = backproject(obs.depth, obs.K, ~tm)
             p = apply(obs.T_base_cam, p)
             pts.append(p[np.linalg.norm(p - c, axis=1) < self.config.scene_crop])
         allp = np.concatenate(pts) if pts else np.zeros((0, 3))
         out = voxel_downsample(allp, 0.004)[0]
-        self._scene_cache = (self.state, len(self.frames), out)
+        self._scene_cache = (self._state, len(self.frames), out)
         return out
 
     def _affordance_for_grasp(self, plan, rec: StepRecord) -> tuple[np.ndarray, str]:
@@ -283,7 +299,7 @@ class Session:
             if override.note:
                 rec.notes.append(override.note)
             return np.asarray(override.points, float).reshape(-1, 3), override.source
-        hyps = self.state.hypotheses
+        hyps = self._state.hypotheses
         if not hyps:
             rec.notes.append("fallback: no hypothesis, grasp ranked by quality only")
             return np.zeros((0, 3)), "none"
@@ -299,7 +315,7 @@ class Session:
         """(I, 3) the best hypothesis' registered completion within ``grasp_completion_radius`` of the
         grasp affordance A and farther than ``grasp_completion_gap`` from every observed target point
         (the surfaces the views missed; no doubled, misregistered sheets)."""
-        state, radius = self.state, self.config.grasp_completion_radius
+        state, radius = self._state, self.config.grasp_completion_radius
         if radius <= 0 or len(A) == 0 or not state.hypotheses:
             return np.zeros((0, 3))
         comp = state.hypotheses[plan.k_star].points
@@ -315,7 +331,7 @@ class Session:
     def _score_across_hypotheses(self, cands: list, rec: StepRecord) -> list:
         """Candidates with quality (1 − λ_H) s + λ_H q_H (``atap.grasping.hypotheses``), when
         imagination in the grasp is on; unchanged otherwise."""
-        lam, state = self.config.hypothesis_grasp_weight, self.state
+        lam, state = self.config.hypothesis_grasp_weight, self._state
         if lam <= 0 or self.config.grasp_completion_radius <= 0 or not cands or not state.hypotheses:
             return cands
         qH, q = hypothesis_grasp_quality(cands, [h.points for h in state.hypotheses], state.weights,
@@ -329,7 +345,7 @@ class Session:
         """Grasp candidates on the observed target (+ imagined surface near A_ver), scored across the
         hypotheses. Raises PerceptionError when the generator cannot work on the cloud."""
         cams = np.array([f.T_base_cam[:3, 3] for f in self.frames])
-        points, view_ids = self.state.points, self.state.view_ids
+        points, view_ids = self._state.points, self._state.view_ids
         imagined = self._imagined_points(plan, A_ver, rec)
         hints = {"frames": self.frames, "focus_points": A_ver if len(A_ver) else None}
         if self.grasp_generator.kind == "single-view":       # keeps imagined surface apart from observed seeds
@@ -345,11 +361,11 @@ class Session:
     def grasp_candidates(self) -> tuple[list, np.ndarray]:
         """(candidates, A) the grasp stage would rank after the latest step: for diagnostics and
         tests (draws from the session's rng). Needs one step() first."""
-        if self.last_plan is None:
+        if self._last_plan is None:
             raise AtapError("grasp_candidates needs one step() first")
         rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=[], H_t=0.0, r_t=0.0, decision="")
-        A, _ = self._affordance_for_grasp(self.last_plan, rec)
-        return self._propose_grasps(self.last_plan, A, rec), A
+        A, _ = self._affordance_for_grasp(self._last_plan, rec)
+        return self._propose_grasps(self._last_plan, A, rec), A
 
     def _grasp_snapshot(self, cands: list, A_ver: np.ndarray, source: str) -> GraspSnapshot | None:
         """The top of the ranking order (before feasibility) for the observers; None without observers."""
@@ -362,7 +378,7 @@ class Session:
         """The grasp decision of the step and, with observers, its GraspSnapshot."""
         t0 = time.perf_counter()
         A_ver, source = self._affordance_for_grasp(plan, rec)
-        self.grasp_affordance = A_ver
+        self._grasp_affordance = A_ver
         try:
             cands = self._propose_grasps(plan, A_ver, rec)
         except PerceptionError as e:

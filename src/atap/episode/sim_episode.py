@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from atap.episode.decisions import GraspDecision, NextView
 from atap.errors import AtapError, GroundTruthAccessError
-from atap.sim.grasp_exec import execute_grasp
+from atap.sim.grasp_exec import GraspExecConfig, execute_grasp
 from atap.sim.gt_visibility import affordance_visibility
 
 FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
@@ -99,6 +99,28 @@ def classify_failure(gt_affordance: np.ndarray, decision: GraspDecision | None, 
     return "grasp_execution", outcome.reason if outcome is not None else "not executed"
 
 
+def drive_session(session, world, progress=None, max_frames: int | None = None, on_unreachable: str = "grasp"):
+    """The closed loop in the world, written once: step ``session``, move the camera to each NextView
+    and hand it the new frame, until a GraspDecision or ``max_frames`` frames. An unreachable view
+    stops the loop: ``on_unreachable="grasp"`` selects the grasp now (``force_grasp``, noted),
+    ``"stop"`` returns that NextView. Returns (decision, camera poses of the frames)."""
+    poses = [world.camera_pose()]
+    decision = session.step()
+    while isinstance(decision, NextView) and (max_frames is None or len(poses) < max_frames):
+        res = world.move_camera_to(decision.T_base_cam)
+        if not res.ok:
+            if on_unreachable == "grasp":
+                session.notes.append(f"view move failed ({res.reason}); stopping the view loop")
+                decision = session.force_grasp("view_unreachable")
+            break
+        poses.append(world.camera_pose())
+        if progress:
+            progress(f"view {decision.step}: ΔH={decision.scores.get('delta_H', 0):.3f} "
+                     f"q̄={decision.scores.get('q_bar', 0):.3f} feasible={decision.scores.get('n_feasible')}")
+        decision = session.step(world.observe())
+    return decision, poses
+
+
 def run_session_in_world(world, scene, method, config, instruction: str | None = None, progress=None,
                          observers=()):
     """Drive a method's session in the world until its grasp decision; returns (session, decision,
@@ -108,29 +130,19 @@ def run_session_in_world(world, scene, method, config, instruction: str | None =
     session = build_method(method, config, world, scene).start(instruction or scene.task.instruction, world.observe())
     for fn in observers:
         session.add_observer(fn)
-    poses = [world.camera_pose()]
-    decision = session.step()
-    while isinstance(decision, NextView):
-        res = world.move_camera_to(decision.T_base_cam)
-        if not res.ok:
-            session.notes.append(f"view move failed ({res.reason}); stopping the view loop")
-            decision = session.force_grasp("view_unreachable")
-            break
-        poses.append(world.camera_pose())
-        if progress:
-            progress(f"view {decision.step}: ΔH={decision.scores.get('delta_H', 0):.3f} "
-                     f"q̄={decision.scores.get('q_bar', 0):.3f} feasible={decision.scores.get('n_feasible')}")
-        decision = session.step(world.observe())
+    decision, poses = drive_session(session, world, progress)
     return session, decision, poses
 
 
-def gt_grasp_decision(world, scene) -> GraspDecision:
+def gt_grasp_decision(world, scene, exec_cfg=None) -> GraspDecision:
     """The ``gt-grasp`` bound's decision: the best GT-planned on-affordance grasp (ORACLE: GT meshes),
-    the scene sampler's own solvability planner run with a larger check budget."""
+    the scene sampler's own solvability planner run with a larger check budget (planned for the
+    execution settings ``exec_cfg``, GraspExecConfig defaults when None)."""
     from atap.sim.gt_grasps import gt_affordance_grasps
 
     t0 = time.perf_counter()
-    grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1)
+    grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1,
+                                  exec_cfg=exec_cfg)
     terms = {"t_gt_planning_s": time.perf_counter() - t0}
     if not grasps:
         return GraspDecision(None, 0.0, 0.0, terms, "gt-mesh", ok=False, reason="no GT grasp passed the checks",
@@ -140,11 +152,11 @@ def gt_grasp_decision(world, scene) -> GraspDecision:
 
 
 def run_episode(world, scene, method: str = "atap", config=None, instruction: str | None = None,
-                progress=None, execute: bool = True, observers=()) -> EpisodeResult:
+                progress=None, execute: bool = True, observers=(), exec_cfg=None) -> EpisodeResult:
     """One episode: closed loop with ``method`` from the initial view, then execute its grasp
     (``execute=False`` stops after the decision: GS/FGS are then False and execution is empty).
     ``gt-grasp`` runs no session: it executes :func:`gt_grasp_decision`. observers: see
-    :func:`run_session_in_world`."""
+    :func:`run_session_in_world`. exec_cfg: GraspExecConfig of the execution (defaults when None)."""
     from atap.episode.config import ATAPConfig
 
     config = config or ATAPConfig()
@@ -153,7 +165,7 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     session, decision, poses, perception_ok, notes = None, None, [], True, []
     try:
         if method == "gt-grasp":
-            decision, poses = gt_grasp_decision(world, scene), [world.camera_pose()]
+            decision, poses = gt_grasp_decision(world, scene, exec_cfg), [world.camera_pose()]
         else:
             session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress,
                                                             observers)
@@ -165,19 +177,14 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
         poses = poses or [world.camera_pose()]
     loop_time = time.perf_counter() - t0
     vis = affordance_visibility(world, target, poses)
-    predicted = None  # the affordance the grasp was ranked with (ATAP: A_ver or its fallback; baselines: theirs)
-    if session is not None and getattr(session, "grasp_affordance", None) is not None and len(session.grasp_affordance):
-        predicted = session.grasp_affordance
-    elif method == "gt-grasp":
-        predicted = world.affordance_points_world(target)
-    elif session is not None and session.state is not None and session.state.hypotheses:
-        plan = session.last_plan
-        predicted = session.state.hypotheses[plan.k_star if plan is not None else 0].affordance_points
+    # the affordance the grasp was ranked with (ATAP: A_ver or its fallback; baselines: theirs)
+    predicted = world.affordance_points_world(target) if method == "gt-grasp" else (
+        session.predicted_affordance() if session is not None else None)
     gt_affordance = world.affordance_points_world(target)
     outcome = None
     t1 = time.perf_counter()
     if execute and isinstance(decision, GraspDecision) and decision.ok:
-        outcome = execute_grasp(world, decision.T_base_grasp, decision.width, target)
+        outcome = execute_grasp(world, decision.T_base_grasp, decision.width, target, cfg=exec_cfg or GraspExecConfig())
     exec_time = time.perf_counter() - t1
     stage, reason = classify_failure(gt_affordance, decision, outcome, perception_ok, predicted)
     timings: dict = {"loop": loop_time, "execution": exec_time, "total": time.perf_counter() - t0}

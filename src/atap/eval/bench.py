@@ -17,6 +17,7 @@ loses only the episodes in flight (at most ``2 × workers``); a torn last line i
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import socket
 import sys
@@ -45,6 +46,9 @@ class EpisodeSpec:
     config: dict = field(hash=False, compare=False)
     """ATAPConfig.to_dict() of the method's effective config (``effective_config``)."""
     config_hash: str = ""
+    """Hash of the effective config and ``sim`` together (:func:`study_hash`)."""
+    sim: dict = field(default_factory=dict, hash=False, compare=False)
+    """SimConfig.to_dict() of the world (camera, physics, scene sampling, grasp execution)."""
     objects: str | None = None
     """Absolute path of the --objects YAML (workers may run in another directory)."""
     objects_sha: str | None = None
@@ -67,17 +71,42 @@ def _file_sha(path: str) -> str:
         raise ConfigError(f"cannot read objects file {path!r}: {e}") from e
 
 
+def study_hash(config: dict, sim: dict) -> str:
+    """Short stable hash (10 hex) of a method's effective ATAPConfig dict and the SimConfig dict."""
+    blob = json.dumps({"atap": config, "sim": sim}, sort_keys=True, default=str)
+    return hashlib.sha1(blob.encode()).hexdigest()[:10]
+
+
+def load_study_config(path: str | None, overrides: list[str] | None = None):
+    """(ATAPConfig, SimConfig) of a study from a YAML file (any subset of the ATAP sections and of
+    ``world`` / ``scene`` / ``execution``) plus ``section.field=value`` overrides of either."""
+    from atap.config_io import read_yaml_mapping
+    from atap.episode.config import ATAPConfig
+    from atap.sim.sim_config import SIM_SECTIONS, SimConfig
+
+    data = read_yaml_mapping(path) if path else {}
+    sim_data = {k: data.pop(k) for k in SIM_SECTIONS if k in data}
+    is_sim = [o.split("=", 1)[0].strip().split(".")[0] in SIM_SECTIONS for o in overrides or []]
+    sim_over = [o for o, s in zip(overrides or [], is_sim) if s]
+    atap_over = [o for o, s in zip(overrides or [], is_sim) if not s]
+    return (ATAPConfig.from_dict(data).with_overrides(atap_over),
+            SimConfig.from_dict(sim_data).with_overrides(sim_over))
+
+
 def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config=None,
                   objects_file: str | None = None, with_trace: bool = False,
-                  rrd_dir: str | None = None) -> list[EpisodeSpec]:
+                  rrd_dir: str | None = None, sim=None) -> list[EpisodeSpec]:
     """The episodes of a study in a fixed order (task, seed, method); validates ids up front. Each
-    episode carries its method's effective config and hash (:func:`atap.episode.methods.effective_config`),
-    so an override of one baseline's section re-runs only that baseline."""
+    episode carries its method's effective config (:func:`atap.episode.methods.effective_config`) and
+    the world ``sim`` (SimConfig, defaults when None), hashed together, so an override of one
+    baseline's section re-runs only that baseline and a changed world re-runs everything."""
     from atap.episode.config import ATAPConfig
     from atap.episode.methods import METHODS, effective_config
     from atap.sim.scene_types import TASKS
+    from atap.sim.sim_config import SimConfig
 
     config = config or ATAPConfig()
+    sim_dict = (sim or SimConfig()).to_dict()
     bad = [t for t in tasks if t not in TASKS]
     if bad:
         raise ConfigError(f"unknown task(s) {bad}; known: {list(TASKS)}")
@@ -90,12 +119,13 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
     sha = _file_sha(objects) if objects else None
     rrd_dir = os.path.abspath(rrd_dir) if rrd_dir else None
     effective = {m: effective_config(m, config) for m in methods}
-    cfgs = {m: (c.to_dict(), c.hash()) for m, c in effective.items()}
+    cfgs = {m: (c.to_dict(), study_hash(c.to_dict(), sim_dict)) for m, c in effective.items()}
     seen, specs = set(), []
     for task in tasks:
         for seed in seeds:
             for method in methods:
-                spec = EpisodeSpec(task, int(seed), method, *cfgs[method], objects, sha, with_trace, rrd_dir)
+                spec = EpisodeSpec(task, int(seed), method, *cfgs[method], sim_dict, objects, sha, with_trace,
+                                   rrd_dir)
                 if spec.key not in seen:
                     seen.add(spec.key)
                     specs.append(spec)
@@ -108,7 +138,7 @@ def base_row(spec: EpisodeSpec) -> dict:
     return {
         "schema": SCHEMA_VERSION, "key": spec.key, "status": "ok", "error": None,
         "task": spec.task, "seed": spec.seed, "method": spec.method,
-        "config": spec.config, "config_hash": spec.config_hash, "objects": spec.objects, "objects_sha": spec.objects_sha,
+        "config": spec.config, "sim": spec.sim, "config_hash": spec.config_hash, "objects": spec.objects, "objects_sha": spec.objects_sha,
         "gs": False, "fgs": False, "steps": None, "o_aff": None, "o_aff_bin": None,
         "failure_stage": None, "failure_reason": "", "affordance_visibility": None,
         "affordance_precision": None, "affordance_loose_ok": None,
@@ -154,8 +184,10 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
     t0 = time.perf_counter()
     try:
         from atap.sim.scenes import sample_scene
+        from atap.sim.sim_config import SimConfig
 
-        world, scene = sample_scene(spec.task, spec.seed, objects_file=spec.objects)
+        sim = SimConfig.from_dict(spec.sim)
+        world, scene = sample_scene(spec.task, spec.seed, sim.world, sim.scene, spec.objects, sim.execution)
     except Exception as e:  # noqa: BLE001
         row["timings"] = {"scene": time.perf_counter() - t0, "episode": time.perf_counter() - t0}
         return error_row(spec, e, traceback_tail(), where="scene", row=row)
@@ -172,7 +204,7 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
             recorder = RerunRecorder(Path(spec.rrd_dir) / Path(artifact_path(spec.key, ".rrd")).name, name=spec.key)
             recorder.log_ground_truth(world, scene)
         result = run_episode(world, scene, spec.method, ATAPConfig.from_dict(spec.config),
-                             observers=[recorder] if recorder is not None else ())
+                             observers=[recorder] if recorder is not None else (), exec_cfg=sim.execution)
         if recorder is not None:
             recorder.log_outcome(result)
         d = result.to_dict(with_trace=True)

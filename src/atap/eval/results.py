@@ -6,7 +6,8 @@ File layout of a results directory ``results/NAME/``::
     runs.jsonl       one record per ``atap bench`` invocation (command, counts, wall time)
     episodes/        per-episode full JSON with the trace (``--artifacts``)
 
-Row schema (``SCHEMA_VERSION`` 1; every key is always present, values may be null):
+Row schema (``SCHEMA_VERSION`` 2; every key is always present, values may be null; version 1 rows
+have no ``sim`` and their hash covers the ATAPConfig only):
 
 =====================  ====================================================================
 key                    "task/seed/method/config_hash[/objects_sha]" — the resume key
@@ -14,7 +15,9 @@ status                 "ok" | "error"
 error                  null, or {"type", "message", "traceback" (last 2000 chars),
                        "where": "scene" | "episode" | "lost"}
 task, seed, method     the episode's inputs (method = a METHODS id)
-config, config_hash    the method's effective ATAPConfig (``to_dict()``) and its ``hash()``
+config                 the method's effective ATAPConfig (``to_dict()``)
+sim                    the world: SimConfig (``to_dict()``: world, scene, execution)
+config_hash            hash of config and sim together (``atap.eval.bench.study_hash``)
 objects, objects_sha   the ``--objects`` YAML path and the sha1 of its content (null: built-in)
 gs, fgs                grasp success / functional grasp success (false on error rows)
 steps                  viewpoint adjustments after the initial view (null when no episode ran)
@@ -49,7 +52,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 RESULTS_FILE = "results.jsonl"
 RUNS_FILE = "runs.jsonl"
 EPISODES_DIR = "episodes"

@@ -206,6 +206,29 @@ def grasp_frames(origins: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarra
     return T
 
 
+def closing_directions(n1: np.ndarray, n2: np.ndarray, closing_axis: str) -> np.ndarray:
+    """Unit closing lines d (K, 3) from p1 for normals n1, n2 (K, 3) of p1 and its hit point q: -n1
+    (``"normal"``) or the bisector of -n1 and n2 flipped to face -n1 (``"bisector"``; -n1 where they cancel)."""
+    ray = -n1
+    if closing_axis == "bisector":
+        n2s = n2 * np.where(np.einsum("ij,ij->i", n2, ray) < 0, -1.0, 1.0)[:, None]
+        ray, nr = unit(ray + n2s)
+        ray[nr < 1e-6] = -n1[nr < 1e-6]
+    return ray
+
+
+def grasp_quality(cmin: np.ndarray, n_support: np.ndarray, width: np.ndarray, cfg: AntipodalConfig
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Quality s and its terms q_fric, q_sup, q_width (each (G,), module docstring) from the friction
+    cosines cmin, the support counts n_between and the widths (G,)."""
+    cos_mu = float(np.cos(np.arctan(cfg.friction_coef)))
+    wf, ws, ww = cfg.quality_weights
+    q_fric = np.clip((cmin - cos_mu) / (1.0 - cos_mu), 0.0, 1.0)
+    q_sup = np.minimum(1.0, n_support / cfg.support_points_ref)
+    q_width = np.clip((cfg.max_opening - width) / cfg.width_headroom_ref, 0.0, 1.0)
+    return np.clip(wf * q_fric + ws * q_sup + ww * q_width, 0.0, 1.0), q_fric, q_sup, q_width
+
+
 class AntipodalGraspGenerator:
     """Antipodal parallel-jaw grasp sampler for the Panda hand (see the module docstring).
 
@@ -245,6 +268,182 @@ class AntipodalGraspGenerator:
         closing = (xt <= g.finger_width / 2) & (ayt < hw) & (zt >= -L) & (zt <= tip)
         return free, closing.sum(axis=1)
 
+    def _checked_inputs(self, target_points: np.ndarray, rng: np.random.Generator, camera_positions: np.ndarray | None,
+                        view_ids: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Validated inputs: the finite target points P (N, 3), cameras (C, 3) | None, view_ids (N,) | None."""
+        cfg = self.config
+        if not isinstance(rng, np.random.Generator):
+            raise ConfigError("rng must be a numpy.random.Generator (e.g. np.random.default_rng(seed))")
+        P = as_points(target_points, "target_points")
+        finite = np.all(np.isfinite(P), axis=1)
+        vids = cams = None
+        if camera_positions is not None:
+            cams = as_points(camera_positions, "camera_positions")
+            if len(cams) == 0 or not np.all(np.isfinite(cams)):
+                raise ConfigError("camera_positions must be a non-empty, finite (C, 3) array or None")
+        if view_ids is not None:
+            if cams is None:
+                raise ConfigError("view_ids given without camera_positions; pass both or neither")
+            vids = np.asarray(view_ids).reshape(-1)
+            if len(vids) != len(P) or not np.issubdtype(vids.dtype, np.integer) \
+                    or vids.min(initial=0) < 0 or vids.max(initial=0) >= len(cams):
+                raise ConfigError(f"view_ids must be (N,) ints in [0, {len(cams)}) matching target_points")
+        P = P[finite]
+        if vids is not None:
+            vids = vids[finite]
+        if len(P) < cfg.min_target_points:
+            raise PerceptionError(
+                f"antipodal grasping needs >= {cfg.min_target_points} finite target points, got {len(P)}; "
+                "observe the target from more views or lower AntipodalConfig.min_target_points")
+        return P, cams, vids
+
+    def _sample_contacts(self, P: np.ndarray, cams: np.ndarray | None, vids: np.ndarray | None,
+                         rng: np.random.Generator, info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Step 1 and the draw of step 2: downsampled points (N', 3), their oriented normals (N', 3) and
+        the sorted indices (K,) of the first contacts p1 (the only rng call)."""
+        cfg = self.config
+        if cfg.voxel_size > 0:
+            if vids is not None:
+                P, vids = voxel_downsample(P, cfg.voxel_size, vids)
+            else:
+                (P,) = voxel_downsample(P, cfg.voxel_size)
+        info["n_downsampled"] = int(len(P))
+        normals = estimate_normals(P, cfg.normal_radii, cfg.normal_max_nn, cams, vids)
+        valid = np.flatnonzero(np.linalg.norm(normals, axis=1) > 0.5)
+        k = min(cfg.n_contacts, len(valid))
+        contacts = np.sort(rng.choice(valid, size=k, replace=False)) if k > 0 else valid[:0]
+        info["n_contacts"] = int(k)
+        return P, normals, contacts
+
+    def _contact_pairs(self, P: np.ndarray, normals: np.ndarray, contacts: np.ndarray, info: dict[str, Any]
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Steps 2-3: ray cast, tangent-plane p2, opening range, friction cone, (i, j) / (j, i) dedup.
+        Returns i1, i2 (K,) point indices of p1 and the hit point q, p2 (K, 3) and min |cos α_i| (K,)."""
+        cfg = self.config
+        j = find_opposite_points(P, normals, contacts, cfg.min_contact_distance, cfg.max_contact_distance,
+                                 cfg.cast_radius, cfg.chunk_elements)
+        i1, i2 = contacts[j >= 0], j[j >= 0]
+        i2_ok = np.linalg.norm(normals[i2], axis=1) > 0.5
+        i1, i2 = i1[i2_ok], i2[i2_ok]
+        info["n_hits"] = int(len(i1))
+        ray = closing_directions(normals[i1], normals[i2], cfg.closing_axis)
+        p2, t = refine_opposite_contacts(P[i1], ray, P[i2], normals[i2])
+        in_range = np.isfinite(t) & (t >= cfg.min_contact_distance) & (t <= cfg.max_contact_distance)
+        i1, i2, p2 = i1[in_range], i2[in_range], p2[in_range]
+        cmin = friction_cone_cosines(P[i1], p2, normals[i1], normals[i2])
+        fok = cmin >= float(np.cos(np.arctan(cfg.friction_coef))) - 1e-12
+        i1, i2, cmin, p2 = i1[fok], i2[fok], cmin[fok], p2[fok]
+        info["n_friction_ok"] = int(len(i1))
+        # (i, j) and (j, i) are (nearly) the same physical grasp for the symmetric hand: keep one.
+        key = np.stack([np.minimum(i1, i2), np.maximum(i1, i2)], axis=1)
+        if len(key):
+            _, first = np.unique(key, axis=0, return_index=True)
+            first = np.sort(first)
+            i1, i2, cmin, p2 = i1[first], i2[first], cmin[first], p2[first]
+        info["n_pairs"] = int(len(i1))
+        return i1, i2, p2, cmin
+
+    def _preferred_approaches(self, mid: np.ndarray, cams: np.ndarray | None) -> np.ndarray:
+        """Preferred approach (P, 3) per grasp centre mid (P, 3): ``preferred_approach``, blended toward
+        the direction from the nearest camera when cameras are given."""
+        cfg = self.config
+        pref, _ = unit(np.asarray(cfg.preferred_approach, float))
+        pref = np.broadcast_to(pref, mid.shape).copy()
+        if cams is not None and cfg.camera_approach_weight > 0:
+            _, nc = cKDTree(cams).query(mid)
+            cam_dir, _ = unit(mid - cams[nc])
+            blend, nb = unit(pref + cfg.camera_approach_weight * cam_dir)
+            pref = np.where((nb > 1e-3)[:, None], blend, pref)
+        return pref
+
+    def _collision_points(self, P: np.ndarray, scene_points: np.ndarray | None) -> np.ndarray:
+        """Collision set (M, 3): target points P (N, 3) first, then the finite scene points cropped to
+        the target's box and above the table (the plane test handles the table), voxel-downsampled."""
+        cfg = self.config
+        if scene_points is None:
+            return P
+        S = as_points(scene_points, "scene_points")
+        S = S[np.all(np.isfinite(S), axis=1)]
+        lo, hi = P.min(0) - cfg.scene_crop_radius, P.max(0) + cfg.scene_crop_radius
+        S = S[np.all((S >= lo) & (S <= hi), axis=1) & (S[:, 2] >= cfg.table_height + cfg.table_point_tolerance)]
+        if cfg.collision_voxel_size > 0 and len(S):
+            (S,) = voxel_downsample(S, cfg.collision_voxel_size)
+        return np.concatenate([P, S], axis=0)
+
+    def _pose_filter(self, T: np.ndarray, width: np.ndarray, coords: tuple[np.ndarray, ...], rows: np.ndarray,
+                     ca: float, sa: float, depth: float, n_t: int, stats: dict[str, int]
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Step 5 for poses T (g, 4, 4), widths (g,): table plane, then hand boxes and support; rows (g,)
+        pick the poses' pair coordinates from coords = (ay, u, v), each (G, M). Adds rejection counts
+        to stats; returns the indices (k,) of the kept poses and their support counts n_between (k,)."""
+        cfg = self.config
+        stats["n_poses_tested"] += len(rows)
+        tab = hand_min_height(T, width, self.hand, cfg.approach_clearance) >= cfg.table_height + cfg.table_margin
+        stats["n_table_rejected"] += int((~tab).sum())
+        keep = np.flatnonzero(tab)
+        ay, u, v = (c[rows[keep]] for c in coords)
+        free, sup = self._hand_test(ay, u, v, ca, sa, depth, width[keep], n_t)
+        enough = sup >= cfg.min_support_points
+        stats["n_collision_rejected"] += int((~free).sum())
+        stats["n_support_rejected"] += int((free & ~enough).sum())
+        good = free & enough
+        return keep[good], sup[good]
+
+    def _search_approaches(self, mid: np.ndarray, y: np.ndarray, z0: np.ndarray, width: np.ndarray,
+                           C: np.ndarray, n_t: int, info: dict[str, Any]) -> list[np.ndarray]:
+        """Steps 4-5: lazy search over approaches (most preferred first) and depths for pairs (centres mid,
+        closing axes y, base approaches z0 (P, 3), widths (P,)) against C (M, 3), whose first n_t points are
+        the target's. Pair coordinates (along y, z0, y × z0) are computed once per pair; a rotation θ about y
+        and a depth d give x = cosθ v - sinθ u, z = cosθ u + sinθ v + d. Adds the rejection counts to info;
+        returns per kept pose: pair index (G,), T (G, 4, 4), support count, approach angle (rad), depth."""
+        cfg = self.config
+        yz0 = np.cross(y, z0)
+        angles = approach_angle_sequence(cfg.approach_step_deg, cfg.max_approach_angle_deg)
+        count = np.zeros(len(mid), dtype=int)
+        acc: list[list[np.ndarray]] = [[], [], [], [], []]
+        stats = dict.fromkeys(("n_poses_tested", "n_table_rejected", "n_collision_rejected", "n_support_rejected"), 0)
+        step = max(1, cfg.chunk_elements // max(len(C), 1))
+        C32T = np.ascontiguousarray(C.T.astype(np.float32))
+        for s0 in range(0, len(mid), step):
+            ch = np.arange(s0, min(len(mid), s0 + step))
+            ay, u, v = (a[ch].astype(np.float32) @ C32T          # (g, M) each, relative to the midpoints
+                        - np.einsum("ij,ij->i", mid[ch], a[ch])[:, None].astype(np.float32) for a in (y, z0, yz0))
+            coords = (np.abs(ay), u, v)
+            for ang in angles:
+                ca, sa = float(np.cos(ang)), float(np.sin(ang))
+                for depth in cfg.grasp_depths:
+                    rows = np.flatnonzero(count[ch] < cfg.max_grasps_per_pair)
+                    if len(rows) == 0:
+                        break
+                    pi = ch[rows]
+                    zz = ca * z0[pi] + sa * yz0[pi]
+                    T = grasp_frames(mid[pi] - depth * zz, y[pi], zz)
+                    keep, sup = self._pose_filter(T, width[pi], coords, rows, ca, sa, float(depth), n_t, stats)
+                    for a, x in zip(acc, (pi[keep], T[keep], sup, np.full(len(keep), ang), np.full(len(keep), depth))):
+                        a.append(x)
+                    count[pi[keep]] += 1
+        info.update(stats)
+        return [np.concatenate(a) if a else np.zeros(0, int) for a in acc]
+
+    def _candidates(self, pair: np.ndarray, Ts: np.ndarray, sup: np.ndarray, angs: np.ndarray, depths: np.ndarray,
+                    p1: np.ndarray, p2: np.ndarray, width: np.ndarray, cmin: np.ndarray) -> list[GraspCandidate]:
+        """GraspCandidates by quality s (descending, stable; at most ``max_grasps``) from the kept poses'
+        pair, sup, angs, depths (G,), Ts (G, 4, 4) and the pairs' p1, p2 (P, 3), width, cmin (P,)."""
+        s, q_fric, q_sup, q_width = grasp_quality(cmin[pair], sup, width[pair], self.config)
+        order = np.argsort(-s, kind="stable")
+        if self.config.max_grasps is not None:
+            order = order[:self.config.max_grasps]
+        out = []
+        for o in order:
+            pi = pair[o]
+            out.append(GraspCandidate(
+                T_base_grasp=Ts[o], width=float(width[pi]), quality=float(s[o]),
+                contacts=np.stack([p1[pi], p2[pi]]),
+                info={"generator": self.kind, "friction_cos": float(cmin[pi]), "q_friction": float(q_fric[o]),
+                      "q_support": float(q_sup[o]), "q_width": float(q_width[o]), "n_support": int(sup[o]),
+                      "approach_angle_deg": float(np.rad2deg(angs[o])), "depth": float(depths[o]), "pair": int(pi)}))
+        return out
+
     def generate(self, target_points: np.ndarray, scene_points: np.ndarray | None, rng: np.random.Generator, *,
                  camera_positions: np.ndarray | None = None, view_ids: np.ndarray | None = None,
                  frames=None, focus_points=None) -> list[GraspCandidate]:
@@ -265,192 +464,34 @@ class AntipodalGraspGenerator:
                            view_ids: np.ndarray | None = None, frames=None, focus_points=None
                            ) -> tuple[list[GraspCandidate], dict[str, Any]]:
         """Like :meth:`generate`, plus a dict of per-stage counts, timings and, when empty, ``reason``."""
-        cfg = self.config
         t0 = time.perf_counter()
-        if not isinstance(rng, np.random.Generator):
-            raise ConfigError("rng must be a numpy.random.Generator (e.g. np.random.default_rng(seed))")
-        P = as_points(target_points, "target_points")
-        finite = np.all(np.isfinite(P), axis=1)
-        vids = None
-        cams = None
-        if camera_positions is not None:
-            cams = as_points(camera_positions, "camera_positions")
-            if len(cams) == 0 or not np.all(np.isfinite(cams)):
-                raise ConfigError("camera_positions must be a non-empty, finite (C, 3) array or None")
-        if view_ids is not None:
-            if cams is None:
-                raise ConfigError("view_ids given without camera_positions; pass both or neither")
-            vids = np.asarray(view_ids).reshape(-1)
-            if len(vids) != len(P) or not np.issubdtype(vids.dtype, np.integer) \
-                    or vids.min(initial=0) < 0 or vids.max(initial=0) >= len(cams):
-                raise ConfigError(f"view_ids must be (N,) ints in [0, {len(cams)}) matching target_points")
-        P = P[finite]
-        if vids is not None:
-            vids = vids[finite]
-        if len(P) < cfg.min_target_points:
-            raise PerceptionError(
-                f"antipodal grasping needs >= {cfg.min_target_points} finite target points, got {len(P)}; "
-                "observe the target from more views or lower AntipodalConfig.min_target_points")
+        P, cams, vids = self._checked_inputs(target_points, rng, camera_positions, view_ids)
         info: dict[str, Any] = {"n_target_points": int(len(P))}
-        if cfg.voxel_size > 0:
-            if vids is not None:
-                P, vids = voxel_downsample(P, cfg.voxel_size, vids)
-            else:
-                (P,) = voxel_downsample(P, cfg.voxel_size)
-        info["n_downsampled"] = int(len(P))
-
-        normals = estimate_normals(P, cfg.normal_radii, cfg.normal_max_nn, cams, vids)
-        valid = np.flatnonzero(np.linalg.norm(normals, axis=1) > 0.5)
-        k = min(cfg.n_contacts, len(valid))
-        contacts = np.sort(rng.choice(valid, size=k, replace=False)) if k > 0 else valid[:0]
-        info["n_contacts"] = int(k)
+        P, normals, contacts = self._sample_contacts(P, cams, vids, rng, info)
         t1 = time.perf_counter()
-
-        # --- contact pairs: ray cast + friction cone ---------------------------------------------
-        j = find_opposite_points(P, normals, contacts, cfg.min_contact_distance, cfg.max_contact_distance,
-                                 cfg.cast_radius, cfg.chunk_elements)
-        hit = j >= 0
-        i1, i2 = contacts[hit], j[hit]
-        i2_ok = np.linalg.norm(normals[i2], axis=1) > 0.5
-        i1, i2 = i1[i2_ok], i2[i2_ok]
-        info["n_hits"] = int(len(i1))
-        ray = -normals[i1]
-        if cfg.closing_axis == "bisector":
-            n2s = normals[i2] * np.where(np.einsum("ij,ij->i", normals[i2], ray) < 0, -1.0, 1.0)[:, None]
-            ray, nr = unit(ray + n2s)
-            ray[nr < 1e-6] = -normals[i1][nr < 1e-6]
-        p2_all, t_all = refine_opposite_contacts(P[i1], ray, P[i2], normals[i2])
-        in_range = np.isfinite(t_all) & (t_all >= cfg.min_contact_distance) & (t_all <= cfg.max_contact_distance)
-        i1, i2, p2_all = i1[in_range], i2[in_range], p2_all[in_range]
-        cmin = friction_cone_cosines(P[i1], p2_all, normals[i1], normals[i2])
-        cos_mu = float(np.cos(np.arctan(cfg.friction_coef)))
-        fok = cmin >= cos_mu - 1e-12
-        i1, i2, cmin, p2_all = i1[fok], i2[fok], cmin[fok], p2_all[fok]
-        info["n_friction_ok"] = int(len(i1))
-        # (i, j) and (j, i) are (nearly) the same physical grasp for the symmetric hand: keep one.
-        key = np.stack([np.minimum(i1, i2), np.maximum(i1, i2)], axis=1)
-        if len(key):
-            _, first = np.unique(key, axis=0, return_index=True)
-            first = np.sort(first)
-            i1, i2, cmin, p2_all = i1[first], i2[first], cmin[first], p2_all[first]
-        info["n_pairs"] = int(len(i1))
+        i1, i2, p2, cmin = self._contact_pairs(P, normals, contacts, info)
         t2 = time.perf_counter()
-        info["t_normals_s"] = t1 - t0
-        info["t_pairs_s"] = t2 - t1
+        info.update(t_normals_s=t1 - t0, t_pairs_s=t2 - t1)
         if len(i1) == 0:
             info.update(n_grasps=0, t_total_s=time.perf_counter() - t0,
                         reason="no antipodal contact pair within the opening and friction cone "
                                "(target too thin/wide for the hand, or normals too noisy)")
             return [], info
-
-        p1, p2 = P[i1], p2_all
+        p1 = P[i1]
         y, dist = unit(p2 - p1)
         mid = 0.5 * (p1 + p2)
-        width = dist + cfg.width_margin
-
-        # --- approach directions -------------------------------------------------------------------
-        pref, _ = unit(np.asarray(cfg.preferred_approach, float))
-        pref = np.broadcast_to(pref, mid.shape).copy()
-        if cams is not None and cfg.camera_approach_weight > 0:
-            _, nc = cKDTree(cams).query(mid)
-            cam_dir, _ = unit(mid - cams[nc])
-            blend, nb = unit(pref + cfg.camera_approach_weight * cam_dir)
-            pref = np.where((nb > 1e-3)[:, None], blend, pref)
-        z0 = base_approach_directions(y, pref)
-        yz0 = np.cross(y, z0)
-        angles = approach_angle_sequence(cfg.approach_step_deg, cfg.max_approach_angle_deg)
-
-        # --- collision set: target + cropped scene (table points handled by the plane test) -------
-        C = P
-        if scene_points is not None:
-            S = as_points(scene_points, "scene_points")
-            S = S[np.all(np.isfinite(S), axis=1)]
-            lo, hi = P.min(0) - cfg.scene_crop_radius, P.max(0) + cfg.scene_crop_radius
-            S = S[np.all((S >= lo) & (S <= hi), axis=1) & (S[:, 2] >= cfg.table_height + cfg.table_point_tolerance)]
-            if cfg.collision_voxel_size > 0 and len(S):
-                (S,) = voxel_downsample(S, cfg.collision_voxel_size)
-            C = np.concatenate([P, S], axis=0)
-        n_t = len(P)
+        width = dist + self.config.width_margin
+        z0 = base_approach_directions(y, self._preferred_approaches(mid, cams))
+        C = self._collision_points(P, scene_points)
         info["n_collision_points"] = int(len(C))
-
-        # --- lazy search over approaches, most preferred first ------------------------------------
-        # Per pair, point coordinates along y, z0 and y × z0 are computed once; a rotation θ about y
-        # and a depth d then give grasp-frame coordinates x = cosθ v - sinθ u, z = cosθ u + sinθ v + d.
-        npair = len(i1)
-        count = np.zeros(npair, dtype=int)
-        acc_pair, acc_T, acc_sup, acc_ang, acc_depth = [], [], [], [], []
-        stats = {"tested": 0, "table": 0, "collision": 0, "support": 0}
-        z_floor = cfg.table_height + cfg.table_margin
-        step = max(1, cfg.chunk_elements // max(len(C), 1))
-        C32T = np.ascontiguousarray(C.T.astype(np.float32))
-        for s0 in range(0, npair, step):
-            ch = np.arange(s0, min(npair, s0 + step))
-            off_y = np.einsum("ij,ij->i", mid[ch], y[ch])
-            off_u = np.einsum("ij,ij->i", mid[ch], z0[ch])
-            off_v = np.einsum("ij,ij->i", mid[ch], yz0[ch])
-            ay = np.abs(y[ch].astype(np.float32) @ C32T - off_y[:, None].astype(np.float32))   # (g, M)
-            u = z0[ch].astype(np.float32) @ C32T - off_u[:, None].astype(np.float32)
-            v = yz0[ch].astype(np.float32) @ C32T - off_v[:, None].astype(np.float32)
-            for ang in angles:
-                ca, sa = float(np.cos(ang)), float(np.sin(ang))
-                for depth in cfg.grasp_depths:
-                    rows = np.flatnonzero(count[ch] < cfg.max_grasps_per_pair)
-                    if len(rows) == 0:
-                        break
-                    pi = ch[rows]
-                    zz = ca * z0[pi] + sa * yz0[pi]
-                    T = grasp_frames(mid[pi] - depth * zz, y[pi], zz)
-                    stats["tested"] += len(rows)
-                    tab = hand_min_height(T, width[pi], self.hand, cfg.approach_clearance) >= z_floor
-                    stats["table"] += int((~tab).sum())
-                    rows, pi, T = rows[tab], pi[tab], T[tab]
-                    if len(rows) == 0:
-                        continue
-                    free, sup = self._hand_test(ay[rows], u[rows], v[rows], ca, sa, float(depth), width[pi], n_t)
-                    enough = sup >= cfg.min_support_points
-                    stats["collision"] += int((~free).sum())
-                    stats["support"] += int((free & ~enough).sum())
-                    good = free & enough
-                    acc_pair.append(pi[good])
-                    acc_T.append(T[good])
-                    acc_sup.append(sup[good])
-                    acc_ang.append(np.full(int(good.sum()), ang))
-                    acc_depth.append(np.full(int(good.sum()), depth))
-                    count[pi[good]] += 1
-        n_tested, n_table, n_coll, n_sup = stats["tested"], stats["table"], stats["collision"], stats["support"]
-        info.update(n_poses_tested=n_tested, n_table_rejected=n_table, n_collision_rejected=n_coll,
-                    n_support_rejected=n_sup)
-        pair = np.concatenate(acc_pair) if acc_pair else np.zeros(0, int)
+        pair, Ts, sup, angs, depths = self._search_approaches(mid, y, z0, width, C, len(P), info)
         info["t_collision_s"] = time.perf_counter() - t2
         if len(pair) == 0:
             info.update(n_grasps=0, t_total_s=time.perf_counter() - t0,
                         reason="every antipodal pair's hand pose hits the table or observed points "
                                "(cluttered target or too few approach directions)")
             return [], info
-        Ts = np.concatenate(acc_T)
-        sup = np.concatenate(acc_sup)
-        angs = np.concatenate(acc_ang)
-        depths = np.concatenate(acc_depth)
-
-        # --- quality s ---------------------------------------------------------------------------------
-        wf, ws, ww = cfg.quality_weights
-        q_fric = np.clip((cmin[pair] - cos_mu) / (1.0 - cos_mu), 0.0, 1.0)
-        q_sup = np.minimum(1.0, sup / cfg.support_points_ref)
-        q_width = np.clip((cfg.max_opening - width[pair]) / cfg.width_headroom_ref, 0.0, 1.0)
-        s = np.clip(wf * q_fric + ws * q_sup + ww * q_width, 0.0, 1.0)
-        order = np.argsort(-s, kind="stable")
-        if cfg.max_grasps is not None:
-            order = order[:cfg.max_grasps]
-        out = []
-        for o in order:
-            pi = pair[o]
-            out.append(GraspCandidate(
-                T_base_grasp=Ts[o], width=float(width[pi]), quality=float(s[o]),
-                contacts=np.stack([p1[pi], p2[pi]]),
-                info={"generator": self.kind, "friction_cos": float(cmin[pi]), "q_friction": float(q_fric[o]), "q_support": float(q_sup[o]),
-                      "q_width": float(q_width[o]), "n_support": int(sup[o]),
-                      "approach_angle_deg": float(np.rad2deg(angs[o])), "depth": float(depths[o]),
-                      "pair": int(pi)}))
+        out = self._candidates(pair, Ts, sup, angs, depths, p1, p2, width, cmin)
         info["n_grasps"] = len(out)
         info["t_total_s"] = time.perf_counter() - t0
         return out, info

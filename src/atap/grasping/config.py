@@ -1,14 +1,15 @@
 """Configuration of the grasping stage: the antipodal generator and the Q(g) ranking (Sec. IV.D).
 
-Both dataclasses are JSON-able (``to_dict`` / ``from_dict``) so a results row can say exactly
+The dataclasses are JSON-able (``to_dict`` / ``from_dict`` of :class:`atap.config_io.DictConfig`) so a results row can say exactly
 which settings produced a grasp. Invalid values raise :class:`atap.errors.ConfigError`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError
 from atap.robot import PANDA_MAX_OPENING
 
@@ -25,17 +26,8 @@ def _int_at_least(name: str, value, low: int) -> None:
         raise ConfigError(f"{name}={value!r}: must be an int >= {low}")
 
 
-def _from_dict(cls, d: dict):
-    names = {f.name for f in fields(cls)}
-    unknown = sorted(set(d) - names)
-    if unknown:
-        raise ConfigError(f"{cls.__name__}: unknown field(s) {unknown}; known fields: {sorted(names)}")
-    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
-    return cls(**kw)
-
-
 @dataclass(frozen=True)
-class AntipodalConfig:
+class AntipodalConfig(DictConfig):
     """Settings of :class:`atap.grasping.antipodal.AntipodalGraspGenerator` (the offline stand-in
     for AnyGrasp, whose score s_AG it replaces with the documented quality ``s``)."""
 
@@ -152,18 +144,9 @@ class AntipodalConfig:
         """Largest |p1 - p2| (m) a pair may have: max_opening - width_margin."""
         return self.max_opening - self.width_margin
 
-    def to_dict(self) -> dict:
-        """JSON-able dict of every field."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "AntipodalConfig":
-        """Build from a dict; unknown keys raise ConfigError listing the known fields."""
-        return _from_dict(cls, d)
-
 
 @dataclass(frozen=True)
-class RankingConfig:
+class RankingConfig(DictConfig):
     """Settings of the task-oriented ranking Q(g) = λ1 s_AG + λ2 φ_cen + λ3 φ_near (Sec. IV.D)."""
 
     lambdas: tuple[float, float, float] = (0.6, 0.3, 0.1)
@@ -196,18 +179,9 @@ class RankingConfig:
         if self.max_feasibility_checks is not None:
             _int_at_least("max_feasibility_checks", self.max_feasibility_checks, 1)
 
-    def to_dict(self) -> dict:
-        """JSON-able dict of every field."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "RankingConfig":
-        """Build from a dict; unknown keys raise ConfigError listing the known fields."""
-        return _from_dict(cls, d)
-
 
 @dataclass(frozen=True)
-class SingleViewConfig:
+class SingleViewConfig(DictConfig):
     """Settings of :class:`atap.grasping.single_view.SingleViewGraspGenerator`: grasps anchored at one
     observed target point (AnyGrasp / GPD style), width from the local cross-section, fingers checked
     against observed points and the free space the depth frames prove empty."""
@@ -299,12 +273,3 @@ class SingleViewConfig:
         w = tuple(self.quality_weights)
         if len(w) != 4 or any((not math.isfinite(float(v))) or v < 0 for v in w) or abs(sum(w) - 1.0) > 1e-6:
             raise ConfigError(f"quality_weights={self.quality_weights!r}: need 4 non-negative weights summing to 1")
-
-    def to_dict(self) -> dict:
-        """JSON-able dict of every field."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "SingleViewConfig":
-        """Build from a dict; unknown keys raise ConfigError listing the known fields."""
-        return _from_dict(cls, d)

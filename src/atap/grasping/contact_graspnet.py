@@ -56,12 +56,13 @@ import math
 import threading
 import time
 import warnings
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError, InvalidObservationError, PerceptionError
 from atap.geometry.sampling import voxel_downsample
 from atap.geometry.transforms import apply, invert, look_at, make_T
@@ -89,7 +90,7 @@ _MODEL_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
-class ContactGraspNetConfig:
+class ContactGraspNetConfig(DictConfig):
     """Settings of :class:`ContactGraspNetGenerator` (JSON-able; ``from_dict`` rejects unknown fields)."""
 
     checkpoint: str | None = None
@@ -160,20 +161,6 @@ class ContactGraspNetConfig:
             raise ConfigError(f"max_grasps={self.max_grasps!r}: an int >= 1 or None")
         if self.num_threads is not None and (not isinstance(self.num_threads, int) or self.num_threads < 1):
             raise ConfigError(f"num_threads={self.num_threads!r}: an int >= 1 or None")
-
-    def to_dict(self) -> dict:
-        """JSON-able dict of every field."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict | None) -> "ContactGraspNetConfig":
-        """Build from a dict; ConfigError naming unknown fields."""
-        d = dict(d or {})
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ConfigError(f"ContactGraspNetConfig: unknown field(s) {unknown}; known fields: {sorted(names)}")
-        return cls(**d)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -50,18 +50,18 @@ def d_near(centers: np.ndarray, A_ver: np.ndarray) -> np.ndarray:
     return np.asarray(d, dtype=float)
 
 
-def phi_cen(centers: np.ndarray, A_ver: np.ndarray, sigma_c: float = 0.05) -> np.ndarray:
-    """φ_cen (G,) = exp(-d_cen² / 2σ_c²); zeros when A_ver is empty."""
+def phi_cen(centers: np.ndarray, A_ver: np.ndarray, sigma_c: float) -> np.ndarray:
+    """φ_cen (G,) = exp(-d_cen² / 2σ_c²); zeros when A_ver is empty (σ_c: ``RankingConfig.sigma_c``)."""
     return np.exp(-d_cen(centers, A_ver) ** 2 / (2.0 * sigma_c ** 2))
 
 
-def phi_near(centers: np.ndarray, A_ver: np.ndarray, sigma_n: float = 0.01) -> np.ndarray:
-    """φ_near (G,) = exp(-d_near² / 2σ_n²); zeros when A_ver is empty."""
+def phi_near(centers: np.ndarray, A_ver: np.ndarray, sigma_n: float) -> np.ndarray:
+    """φ_near (G,) = exp(-d_near² / 2σ_n²); zeros when A_ver is empty (σ_n: ``RankingConfig.sigma_n``)."""
     return np.exp(-d_near(centers, A_ver) ** 2 / (2.0 * sigma_n ** 2))
 
 
-def grasp_score_Q(s, phi_cen_, phi_near_, lambdas: tuple[float, float, float] = (0.6, 0.3, 0.1)) -> np.ndarray:
-    """Q(g) = λ1 s + λ2 φ_cen + λ3 φ_near, elementwise over (G,) arrays (or scalars)."""
+def grasp_score_Q(s, phi_cen_, phi_near_, lambdas: tuple[float, float, float]) -> np.ndarray:
+    """Q(g) = λ1 s + λ2 φ_cen + λ3 φ_near, elementwise over (G,) arrays (or scalars); λ: ``RankingConfig.lambdas``."""
     l1, l2, l3 = lambdas
     return l1 * np.asarray(s, float) + l2 * np.asarray(phi_cen_, float) + l3 * np.asarray(phi_near_, float)
 

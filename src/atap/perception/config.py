@@ -9,9 +9,10 @@ One frozen dataclass per stage, each field documented by the docstring under it,
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError
 
 #: Paper defaults of the affordance-score threshold γ per target category (Sec. V).
@@ -41,31 +42,8 @@ def _check_range(cls: str, obj: Any, name: str, lo: float | None = None, hi: flo
     _need(cls, ok, f"{name} must be {kind} in {rng}{' or None' if allow_none else ''}, got {v!r}")
 
 
-class _Stage:
-    """Mixin: dict round trip with unknown-key checking."""
-
-    def to_dict(self) -> dict:
-        """JSON-able dict of all fields."""
-        return asdict(self)  # type: ignore[call-overload]
-
-    @classmethod
-    def from_dict(cls, d: dict):
-        """Build from a dict; unknown keys raise ConfigError listing the valid ones."""
-        if not isinstance(d, dict):
-            raise ConfigError(f"{cls.__name__}.from_dict expects a dict, got {type(d).__name__}")
-        known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
-        unknown = set(d) - known
-        if unknown:
-            raise ConfigError(f"{cls.__name__}: unknown keys {sorted(unknown)}; valid keys: {sorted(known)}")
-        kw = dict(d)
-        for k, v in kw.items():  # JSON turns tuples into lists
-            if isinstance(v, list):
-                kw[k] = tuple(v)
-        return cls(**kw)
-
-
 @dataclass(frozen=True)
-class CloudConfig(_Stage):
+class CloudConfig(DictConfig):
     """Target cloud P_obs (Eq. 1) and occluder boxes B_t."""
 
     voxel_size: float = 0.004
@@ -120,7 +98,7 @@ class CloudConfig(_Stage):
 
 
 @dataclass(frozen=True)
-class ShapePriorConfig(_Stage):
+class ShapePriorConfig(DictConfig):
     """Shape prior (offline substitute for SAM 3D): a category-parametric generative family."""
 
     method: str = "parametric"
@@ -149,7 +127,7 @@ class ShapePriorConfig(_Stage):
 
 
 @dataclass(frozen=True)
-class RegistrationConfig(_Stage):
+class RegistrationConfig(DictConfig):
     """Multi-hypothesis registration, ghost points, Eqs. (3)–(5), merging and pruning."""
 
     K: int = 3
@@ -265,7 +243,7 @@ class RegistrationConfig(_Stage):
               f"icp_start_dist ({self.icp_start_dist}) must be >= inlier_dist ({self.inlier_dist})")
 
     def to_dict(self) -> dict:
-        d = asdict(self)
+        d = super().to_dict()
         if math.isinf(d["prune_delta_rho"]):
             d["prune_delta_rho"] = "inf"  # strict JSON has no Infinity
         return d
@@ -278,7 +256,7 @@ class RegistrationConfig(_Stage):
 
 
 @dataclass(frozen=True)
-class AffordanceConfig(_Stage):
+class AffordanceConfig(DictConfig):
     """Affordance prediction (offline substitute for GEAL) and Eq. (2)'s threshold γ."""
 
     method: str = "part_label"
@@ -310,7 +288,7 @@ class AffordanceConfig(_Stage):
 
 
 @dataclass(frozen=True)
-class PerceptionConfig:
+class PerceptionConfig(DictConfig):
     """All perception stages."""
 
     cloud: CloudConfig = field(default_factory=CloudConfig)
@@ -332,17 +310,3 @@ class PerceptionConfig:
         for name, cls in self._STAGES.items():
             v = getattr(self, name)
             _need("PerceptionConfig", isinstance(v, cls), f"{name} must be a {cls.__name__}, got {type(v).__name__}")
-
-    def to_dict(self) -> dict:
-        """JSON-able nested dict."""
-        return {name: getattr(self, name).to_dict() for name in self._STAGES}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "PerceptionConfig":
-        """Build from a nested dict (missing stages take defaults; unknown keys raise ConfigError)."""
-        if not isinstance(d, dict):
-            raise ConfigError(f"PerceptionConfig.from_dict expects a dict, got {type(d).__name__}")
-        unknown = set(d) - set(cls._STAGES)
-        if unknown:
-            raise ConfigError(f"PerceptionConfig: unknown keys {sorted(unknown)}; valid keys: {sorted(cls._STAGES)}")
-        return cls(**{k: cls._STAGES[k].from_dict(v) for k, v in d.items()})

@@ -1,15 +1,15 @@
 """The perception update of the observe → imagine → verify loop (paper Sec. IV.B–C).
 
-:class:`PerceptionPipeline` is incremental: the episode loop calls :meth:`PerceptionPipeline.step`
-once per new frame (or :meth:`add_frame` for each frame, then :meth:`run`), and gets a
+:class:`PerceptionPipeline` is incremental and owns the episode's frames: the episode loop calls
+:meth:`PerceptionPipeline.step` once per new frame (or :meth:`add_frame` for each frame, then
+:meth:`run`), and gets a
 :class:`PerceptionState`: the accumulated target cloud P_obs (Eq. 1) with view ids, occluder
 boxes B_t, the completion(s), affordance scores, the hypotheses h_k with A_t^(k) (Eq. 2), their
 weights w (Eq. 4), the entropy H_t (Eq. 5), stage timings and degraded-result notes.
 
 Failure policy: malformed frames (all-invalid depth, bad shapes/poses, mask size mismatch) raise
-InvalidObservationError in :meth:`add_frame` / :meth:`step` and are not kept (but consumed: view ids
-stay the caller's frame indices); :meth:`update` notes them and goes on with the other frames,
-raising only when no frame at all is usable. A frame whose target mask gives
+InvalidObservationError in :meth:`add_frame` / :meth:`step` and are not kept (view ids index the
+kept frames). A frame whose target mask gives
 too few valid points (empty, 3 pixels, all-NaN under the mask) is kept for free space and
 occluders and noted; :meth:`run` raises EmptyMaskError while no frame has given target points.
 A target mask touching the image border is a degraded result (noted: the view is truncated).
@@ -104,24 +104,21 @@ class PerceptionPipeline:
         self.cloud = TargetCloud(self.config.cloud)
         self.occluders = OccluderMap(self.config.cloud)
         self.frames: list[Observation] = []
+        """The kept frames; a point's view id indexes this list."""
+        self.target_masks: list[np.ndarray] = []
+        """(H, W) bool target mask of each kept frame."""
         self.notes: list[str] = []
         self._cloud_time = 0.0
-        self._n_consumed = 0
-
-    @property
-    def n_frames(self) -> int:
-        """Frames handed in so far (accepted + rejected); the next frame's view id."""
-        return self._n_consumed
 
     def add_frame(self, obs: Observation, target_mask: np.ndarray, other_masks: Sequence[np.ndarray] = (),
                   other_labels: Sequence[str] | None = None) -> int:
-        """Integrate one frame: Eq. (1) into P_obs and its non-target masks into B_t. Returns its view id.
+        """Validate and integrate one frame: Eq. (1) into P_obs and its non-target masks into B_t.
+        Returns its view id (its index in :attr:`frames`).
 
         Raises InvalidObservationError for a malformed frame (it is not kept).
         """
         t0 = time.perf_counter()
-        vid = self._n_consumed
-        self._n_consumed += 1
+        vid = len(self.frames)
         try:
             if not isinstance(obs, Observation):
                 raise InvalidObservationError(f"expected an Observation, got {type(obs).__name__}")
@@ -132,6 +129,7 @@ class PerceptionPipeline:
             self.notes.append(f"view {vid}: frame rejected ({e})")
             raise
         self.frames.append(obs)
+        self.target_masks.append(tm)
         try:
             self.cloud.add(obs, tm, view_id=vid)  # view ids = frame indices
             if tm[0, :].any() or tm[-1, :].any() or tm[:, 0].any() or tm[:, -1].any():
@@ -188,31 +186,6 @@ class PerceptionPipeline:
              task: TaskSpec, other_labels: Sequence[str] | None = None) -> PerceptionState:
         """One closed-loop update: :meth:`add_frame` then :meth:`run`."""
         self.add_frame(obs, target_mask, other_masks, other_labels)
-        return self.run(task)
-
-    def update(self, frames: Sequence[Observation], target_masks: Sequence[np.ndarray],
-               other_masks: Sequence[Sequence[np.ndarray]], task: TaskSpec) -> PerceptionState:
-        """Batch form: integrate the frames not handed in yet (``frames[n_frames:]``), then :meth:`run`.
-
-        frames / target_masks / other_masks are the episode's full lists (one entry per frame).
-        A malformed frame is skipped with a note; InvalidObservationError only if no frame is usable.
-        """
-        if not (len(frames) == len(target_masks) == len(other_masks)):
-            raise InvalidObservationError(
-                f"frames ({len(frames)}), target_masks ({len(target_masks)}) and other_masks "
-                f"({len(other_masks)}) must have one entry per frame")
-        n = self.n_frames
-        if len(frames) < n:
-            raise InvalidObservationError(
-                f"got {len(frames)} frames but {n} were handed in already; call reset() for a new episode")
-        last_error: InvalidObservationError | None = None
-        for obs, tm, om in zip(frames[n:], target_masks[n:], other_masks[n:]):
-            try:
-                self.add_frame(obs, tm, om)
-            except InvalidObservationError as e:  # noted by add_frame; the other frames still count
-                last_error = e
-        if not self.frames and last_error is not None:
-            raise last_error
         return self.run(task)
 
     @staticmethod

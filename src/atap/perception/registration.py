@@ -50,25 +50,27 @@ from atap.perception.types import Completion, Hypothesis
 # --------------------------------------------------------------------------------------------
 # Eqs. (3)–(5).
 
-def registration_reliability(F, G, R, lambda_G: float = 0.3, lambda_R: float = 0.5):
+def registration_reliability(F, G, R, lambda_G: float, lambda_R: float):
     """Eq. (3): ρ_k = −[(1 − F_k) + λ_G G_k + λ_R R_k].
 
-    F: inlier ratio in [0, 1]; G: ghost ratio in [0, 1]; R: inlier RMSE (m); λ_R in 1/m.
+    F: inlier ratio in [0, 1]; G: ghost ratio in [0, 1]; R: inlier RMSE (m); λ_R in 1/m (λ_G, λ_R:
+    ``RegistrationConfig.lambda_G`` / ``lambda_R``).
     Scalars or arrays (broadcast); larger ρ = better agreement.
     """
     return -((1.0 - np.asarray(F, float)) + lambda_G * np.asarray(G, float) + lambda_R * np.asarray(R, float))
 
 
-def adaptive_temperature(rho, sigma_scale: float = 0.5, sigma_floor: float = 0.01) -> float:
-    """σ_ρ = max{0.5 (max_j ρ_j − min_j ρ_j), 0.01} (Eq. 4's temperature)."""
+def adaptive_temperature(rho, sigma_scale: float, sigma_floor: float) -> float:
+    """σ_ρ = max{sigma_scale (max_j ρ_j − min_j ρ_j), sigma_floor} (Eq. 4's temperature; paper 0.5 and
+    0.01, ``RegistrationConfig.sigma_scale`` / ``sigma_floor``)."""
     r = np.asarray(rho, float).reshape(-1)
     if len(r) == 0:
         raise PerceptionError("adaptive_temperature needs at least one ρ")
     return float(max(sigma_scale * (r.max() - r.min()), sigma_floor))
 
 
-def hypothesis_weights(rho, sigma_scale: float = 0.5, sigma_floor: float = 0.01) -> np.ndarray:
-    """Eq. (4): w_k = exp(ρ_k / σ_ρ) / Σ_j exp(ρ_j / σ_ρ), σ_ρ = max{0.5 (max ρ − min ρ), 0.01}.
+def hypothesis_weights(rho, sigma_scale: float, sigma_floor: float) -> np.ndarray:
+    """Eq. (4): w_k = exp(ρ_k / σ_ρ) / Σ_j exp(ρ_j / σ_ρ), σ_ρ = :func:`adaptive_temperature`.
 
     rho: (K,) → w: (K,) summing to 1 (K = 1 gives w = [1]).
     """

@@ -26,12 +26,13 @@ within ``label_tol``; no hidden geometry is imagined into the grasp target.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from typing import Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError
 from atap.observation import Observation
 from atap.perception.types import Hypothesis
@@ -58,7 +59,7 @@ SOURCE_VISIBLE_TARGET = "visible-target"          # fallback: nothing grounded, 
 
 
 @dataclass(frozen=True)
-class GroundingConfig:
+class GroundingConfig(DictConfig):
     """AffordGrasp-style grounding of the affordance on observed points (fixed-view, semantic-nbv)."""
 
     label_tol: float = 0.01
@@ -78,16 +79,6 @@ class GroundingConfig:
             raise ConfigError(f"GroundingConfig: max_target_occlusion must be in [0, 1], got {self.max_target_occlusion!r}")
         if not (isinstance(self.max_surface_points, int) and self.max_surface_points >= 10):
             raise ConfigError(f"GroundingConfig: max_surface_points must be an int >= 10, got {self.max_surface_points!r}")
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "GroundingConfig":
-        unknown = set(d) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ConfigError(f"GroundingConfig: unknown keys {sorted(unknown)}")
-        return cls(**d)
 
 
 @dataclass
@@ -185,7 +176,7 @@ def affordance_membership(hyp: Hypothesis) -> np.ndarray:
     return d < 1e-7
 
 
-def ground_affordance(points: np.ndarray, hyp: Hypothesis | None, label_tol: float = 0.01) -> np.ndarray:
+def ground_affordance(points: np.ndarray, hyp: Hypothesis | None, label_tol: float) -> np.ndarray:
     """(N,) bool: observed points (N, 3) labelled affordance by nearest-neighbour label transfer from
     the registered completion ``hyp.points`` (label = that of the nearest completion point, kept only
     when it is within ``label_tol`` m). The AffordGrasp-style prediction on the visible points only."""

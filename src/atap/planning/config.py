@@ -7,8 +7,9 @@ inputs (weights, masks, poses).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 
+from atap.config_io import DictConfig
 from atap.errors import AtapError, ConfigError
 
 
@@ -17,7 +18,7 @@ class PlanningInputError(AtapError, ValueError):
 
 
 @dataclass(frozen=True)
-class PlannerConfig:
+class PlannerConfig(DictConfig):
     """Parameters of view candidates, verification, NBV scoring and termination."""
 
     n_candidates: int = 128
@@ -136,17 +137,3 @@ class PlannerConfig:
                  f"motion_trans_scale must be None (= 2 r) or a number > 0, got {v!r}")
         return self
 
-    def to_dict(self) -> dict:
-        """JSON-able dict of all fields."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "PlannerConfig":
-        """Build from a dict; unknown keys raise ConfigError listing the valid ones."""
-        if not isinstance(d, dict):
-            raise ConfigError(f"PlannerConfig.from_dict expects a dict, got {type(d).__name__}")
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ConfigError(f"PlannerConfig: unknown keys {sorted(unknown)}; valid keys: {sorted(known)}")
-        return cls(**d)

@@ -33,19 +33,20 @@ the accumulated cloud (:class:`atap.planning.baselines.ReconNBVPlanner`).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 import open3d as o3d
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError
 from atap.observation import Observation
 from atap.planning.config import PlanningInputError
 
 
 @dataclass(frozen=True)
-class ReconConfig:
+class ReconConfig(DictConfig):
     """Parameters of the volumetric information gain (defaults: active_grasp / VGN)."""
 
     length: float = 0.3
@@ -93,17 +94,6 @@ class ReconConfig:
     def voxel_size(self) -> float:
         """Voxel edge (m): length / resolution (7.5 mm by default)."""
         return self.length / self.resolution
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "ReconConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ConfigError(f"ReconConfig: unknown keys {sorted(unknown)}; valid keys: {sorted(known)}")
-        return cls(**d)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError
 from atap.geometry.transforms import apply, invert, make_T
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
@@ -32,7 +33,7 @@ AffordanceSpec = np.ndarray | Callable[[np.ndarray], np.ndarray] | None
 
 
 @dataclass(frozen=True)
-class GraspExecConfig:
+class GraspExecConfig(DictConfig):
     """Parameters of :func:`execute_grasp` (times in simulated seconds)."""
 
     pregrasp_offset: float = 0.10

@@ -13,6 +13,7 @@ from scipy.spatial import cKDTree
 
 from atap.geometry.transforms import apply, invert
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
+from atap.sim.grasp_exec import GraspExecConfig, check_grasp_motion
 from atap.sim.world import World
 
 
@@ -60,7 +61,7 @@ def _grasp_pose_clear(world: World, target_id: int, T_hand: np.ndarray, opening:
 
 
 def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25,
-                         max_feasible: int | None = None) -> list:
+                         max_feasible: int | None = None, exec_cfg: GraspExecConfig | None = None) -> list:
     """Grasps on the GT affordance that the simulated Panda can execute (GT meshes; evaluation /
     oracle only — the scene sampler's solvability check).
 
@@ -69,7 +70,7 @@ def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checke
     the target; the samples within 4 cm of the GT affordance are its target cloud, the rest of the
     target, the other objects and the table its collision cloud. Kept: both contacts on the GT
     affordance (within 4 mm of a GT affordance point), the centre within 1.5 cm of it. Verified in
-    the simulator with execute_grasp's settings (GraspExecConfig defaults): at the grasp pose, with
+    the simulator with execute_grasp's settings (``exec_cfg``, GraspExecConfig defaults when None): at the grasp pose, with
     the fingers opened as execution opens them (planned width + open_margin), the hand is reachable
     and clear of everything (see :func:`_grasp_pose_clear`), and
     :func:`~atap.sim.grasp_exec.check_grasp_motion` finds the pre-grasp, approach and lift paths.
@@ -82,9 +83,8 @@ def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checke
     from atap.grasping.antipodal import AntipodalGraspGenerator
     from atap.grasping.config import AntipodalConfig
     from atap.grasping.gripper import PANDA_HAND
-    from atap.sim.grasp_exec import GraspExecConfig, check_grasp_motion
 
-    exec_cfg = GraspExecConfig()
+    exec_cfg = exec_cfg or GraspExecConfig()
     target = _surface_points(world, target_id, 4000, seed)
     aff_pts = world.affordance_points_world(target_id)
     aff = cKDTree(aff_pts)

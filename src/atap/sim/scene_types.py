@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError
 from atap.sim.gt_visibility import o_aff_bin
 
@@ -37,7 +38,7 @@ def _default_mode_weights() -> dict[str, dict[str, float]]:
 
 
 @dataclass(frozen=True)
-class SceneConfig:
+class SceneConfig(DictConfig):
     """How scenes are drawn."""
 
     n_clutter: tuple[int, int] = (4, 8)

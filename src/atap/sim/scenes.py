@@ -35,6 +35,8 @@ always gives the same scene.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
@@ -43,6 +45,7 @@ from scipy.spatial.transform import Rotation
 from atap.errors import ConfigError
 from atap.geometry.transforms import apply, make_T
 from atap.sim import layout
+from atap.sim.grasp_exec import GraspExecConfig
 from atap.sim.gt_grasps import gt_affordance_grasps
 from atap.sim.gt_visibility import occlusion_o_aff
 from atap.sim.model import ObjectModel, Part
@@ -349,7 +352,7 @@ def _place_clutter(world: World, models, n_wanted: int, target_id: int,
 
 # ============================================================================ sampling
 def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: WorldConfig, cfg: SceneConfig,
-               user_objects: list[ObjectModel]) -> tuple[World, Scene]:
+               user_objects: list[ObjectModel], exec_cfg: GraspExecConfig) -> tuple[World, Scene]:
     rng = np.random.default_rng([seed, attempt])
     world = World(world_cfg)
     try:
@@ -384,7 +387,7 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
         if len(clutter_ids) < cfg.n_clutter[0]:
             raise SceneRejected("clutter_unplaceable")
         world.settle(cfg.settle_steps)
-        _check_scene(world, target_id, cfg)
+        _check_scene(world, target_id, cfg, exec_cfg)
         o_aff, _, _ = occlusion_o_aff(world, target_id, world.camera_pose())
         scene = Scene(task, seed, attempt, target_id, clutter_ids, support_id, o_aff, mode != "none",
                       mode=mode, occluder_ids=occluder_ids)
@@ -415,29 +418,34 @@ def _check_at_rest(world: World, lin_tol: float = 0.01, ang_tol: float = 0.1) ->
             raise SceneRejected("off_table")
 
 
-def _check_scene(world: World, target_id: int, cfg: SceneConfig) -> None:
+def _check_scene(world: World, target_id: int, cfg: SceneConfig, exec_cfg: GraspExecConfig) -> None:
     _check_target_placed(world, target_id)
     _check_at_rest(world)
     seg = world.observe().sim.segmentation
     if int(np.sum(seg == target_id)) < cfg.min_target_pixels:
         raise SceneRejected("target_not_visible")
-    if cfg.check_solvable and not gt_affordance_grasps(world, target_id, max_checked=12, max_feasible=1):
+    if cfg.check_solvable and not gt_affordance_grasps(world, target_id, max_checked=12, max_feasible=1,
+                                                   exec_cfg=exec_cfg):
         raise SceneRejected("no_affordance_grasp")
 
 
 def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, scene_cfg: SceneConfig | None = None,
-                 objects_file: str | None = None) -> tuple[World, Scene]:
+                 objects_file: str | None = None, exec_cfg: GraspExecConfig | None = None) -> tuple[World, Scene]:
     """Sample the scene of ``task`` ("mug-pour", "knife-cut", "scissors-cut") for ``seed``.
 
     objects_file: YAML user-object spec; its objects of the task's category become the targets,
-    the others join the clutter. Returns the world (camera at the initial top-down view) and the
+    the others join the clutter. world_cfg.seed None (the default) takes ``seed``; exec_cfg: the grasp
+    execution the solvability check plans for (GraspExecConfig defaults when None). Returns the world (camera at the initial top-down view) and the
     Scene; the caller owns the world (close it). Raises ConfigError for an unknown task and
     RuntimeError when no valid scene is found in ``max_attempts`` draws.
     """
     if task not in TASKS:
         raise ConfigError(f"unknown task {task!r}; known tasks: {sorted(TASKS)}")
-    world_cfg = world_cfg or WorldConfig(seed=seed)
+    world_cfg = world_cfg or WorldConfig()
+    if world_cfg.seed is None:
+        world_cfg = replace(world_cfg, seed=seed)
     cfg = scene_cfg or SceneConfig()
+    exec_cfg = exec_cfg or GraspExecConfig()
     user_objects: list[ObjectModel] = []
     if objects_file:
         from atap.sim.user_objects import load_user_objects
@@ -447,7 +455,7 @@ def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, sce
     rejected: dict[str, int] = {}
     for attempt in range(cfg.max_attempts):
         try:
-            world, scene = _try_scene(TASKS[task], seed, attempt, mode, world_cfg, cfg, user_objects)
+            world, scene = _try_scene(TASKS[task], seed, attempt, mode, world_cfg, cfg, user_objects, exec_cfg)
         except SceneRejected as e:
             rejected[str(e)] = rejected.get(str(e), 0) + 1
             continue

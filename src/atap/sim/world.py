@@ -18,6 +18,7 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError
 from atap.geometry.camera import (intrinsics_from_fov, opengl_depth_to_metric, opengl_projection_matrix,
                                   opengl_view_matrix)
@@ -42,7 +43,7 @@ _SHOULDER = np.array([0.0, 0.0, 0.333])
 
 
 @dataclass(frozen=True)
-class WorldConfig:
+class WorldConfig(DictConfig):
     """Simulation and sensor settings of :class:`World`."""
 
     width: int = 360
@@ -65,8 +66,9 @@ class WorldConfig:
     """Constraint solver iterations per step (contacts of grasped objects need many)."""
     gravity: float = -9.81
     """Gravity along base z (m/s^2)."""
-    seed: int = 0
-    """Seed of the world's numpy Generator (sensor noise); physics itself is deterministic."""
+    seed: int | None = None
+    """Seed of the world's numpy Generator (sensor noise); physics itself is deterministic. None: the
+    scene seed when :func:`~atap.sim.scenes.sample_scene` builds the world, 0 otherwise."""
     cam_pos_tol: float = 0.01
     """Max camera position error (m) for a reached pose to count as the requested one."""
     cam_ang_tol_deg: float = 3.0
@@ -113,7 +115,7 @@ class World:
 
     def __init__(self, cfg: WorldConfig = WorldConfig()):
         self.cfg = cfg
-        self.rng = np.random.default_rng(cfg.seed)
+        self.rng = np.random.default_rng(0 if cfg.seed is None else cfg.seed)
         self.client = BulletClient(connection_mode=pybullet.DIRECT)
         c = self.client
         c.setGravity(0.0, 0.0, cfg.gravity)
