@@ -1,0 +1,122 @@
+#!/usr/bin/env python3
+"""Compare two results directories row by row: the behaviour check of a refactor.
+
+    python scripts/compare_results.py results/dev results/dev_head [--seeds 0-9]
+
+Rows are matched on (task, seed, method). Every field must be equal except those that name the
+code rather than its behaviour: the key and config hash, timings, runtime and the schema version;
+``sim`` (absent before schema 2) is ignored, and ``config`` is compared on the keys both rows have
+(fields a later commit added are listed, not compared). Floats compare exactly, NaN equal to NaN.
+Prints one line per differing row and a summary; exit status 1 when any row differs or is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import math
+import sys
+from pathlib import Path
+
+IGNORED = {"key", "config_hash", "timings", "runtime", "schema", "sim"}
+
+
+def read_rows(path: Path) -> dict[tuple, dict]:
+    """{(task, seed, method): row} of results.jsonl (or .jsonl.gz) in ``path``."""
+    files = [path / "results.jsonl", path / "results.jsonl.gz"]
+    f = next((p for p in files if p.exists()), None)
+    if f is None:
+        sys.exit(f"no results.jsonl(.gz) in {path}")
+    opener = gzip.open if f.suffix == ".gz" else open
+    rows = {}
+    with opener(f, "rt") as fh:
+        for line in fh:
+            try:
+                r = json.loads(line)
+            except ValueError:
+                continue
+            rows[(r["task"], r["seed"], r["method"])] = r
+    return rows
+
+
+def diff(a, b, path: str = "") -> list[str]:
+    """Paths where a and b differ (NaN equals NaN; ints and floats compare by value)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b), key=str):
+            if k not in a or k not in b:
+                out.append(f"{path}.{k} only in {'head' if k not in a else 'base'}")
+            else:
+                out += diff(a[k], b[k], f"{path}.{k}")
+        return out
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path} length {len(a)} != {len(b)}"]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in diff(x, y, f"{path}[{i}]")]
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return []
+    if a == b and (type(a) is type(b) or {type(a), type(b)} <= {int, float}):
+        return []
+    return [f"{path}: {a!r} != {b!r}"]
+
+
+def common_keys(base: dict, head: dict) -> tuple[dict, set[str]]:
+    """``head`` restricted (recursively) to the keys of ``base``, and the dotted keys it dropped."""
+    added: set[str] = set()
+
+    def walk(b, h, prefix):
+        if not (isinstance(b, dict) and isinstance(h, dict)):
+            return h
+        out = {}
+        for k, v in h.items():
+            if k in b:
+                out[k] = walk(b[k], v, f"{prefix}{k}.")
+            else:
+                added.add(prefix + k)
+        return out
+    return walk(base, head, ""), added
+
+
+def parse_seeds(text: str) -> set[int]:
+    out: set[int] = set()
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out.update(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("base")
+    ap.add_argument("head")
+    ap.add_argument("--seeds", type=parse_seeds, default=None)
+    args = ap.parse_args()
+    base, head = read_rows(Path(args.base)), read_rows(Path(args.head))
+    keys = sorted(k for k in base if args.seeds is None or k[1] in args.seeds)
+    n_same, n_diff, missing, added = 0, 0, [], set()
+    for k in keys:
+        if k not in head:
+            missing.append(k)
+            continue
+        b = {f: v for f, v in base[k].items() if f not in IGNORED}
+        h = {f: v for f, v in head[k].items() if f not in IGNORED}
+        h["config"], new = common_keys(b.get("config", {}), h.get("config", {}))
+        added |= new
+        d = diff(b, h)
+        if d:
+            n_diff += 1
+            print(f"DIFF {'/'.join(map(str, k))}: {'; '.join(d[:5])}{' ...' if len(d) > 5 else ''}")
+        else:
+            n_same += 1
+    if added:
+        print(f"config fields only in head (not compared): {sorted(added)}")
+    for k in missing:
+        print(f"MISSING in head: {'/'.join(map(str, k))}")
+    print(f"{n_same} of {len(keys)} rows identical in every field but {sorted(IGNORED)}; "
+          f"{n_diff} differ, {len(missing)} missing")
+    return 0 if n_diff == 0 and not missing else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
