@@ -92,11 +92,10 @@ def cross_section_runs(y: np.ndarray, in_slab: np.ndarray, bin_size: float, gap:
     ok (G,) (bin 0 occupied and the run ends inside ±half_range).
     """
     nb = int(np.ceil(half_range / bin_size))
-    idx = np.clip(np.floor(y / bin_size).astype(np.int64) + nb, 0, 2 * nb - 1)
-    G = y.shape[0]
-    occ = np.zeros((G, 2 * nb), bool)
-    gi = np.broadcast_to(np.arange(G)[:, None], y.shape)
-    occ[gi[in_slab], idx[in_slab]] = True
+    gi, mi = np.nonzero(in_slab)
+    idx = np.clip(np.floor(y[gi, mi] / bin_size).astype(np.int64) + nb, 0, 2 * nb - 1)
+    occ = np.zeros((y.shape[0], 2 * nb), bool)
+    occ[gi, idx] = True
     occ[:, nb - 1] |= occ[:, nb]                       # the seed sits on the boundary of bins nb-1 / nb
     occ[:, nb] |= occ[:, nb - 1]
     g = max(1, int(round(gap / bin_size)))
@@ -121,6 +120,13 @@ def cross_section_runs(y: np.ndarray, in_slab: np.ndarray, bin_size: float, gap:
     lo = (j_l + 1 - nb) * bin_size
     ok = occ[:, nb] & has_r & has_l
     return lo, hi, ok
+
+
+def grasp_coordinates(points: np.ndarray, R: np.ndarray, o_loc: np.ndarray) -> np.ndarray:
+    """(G, N, 3) coordinates of points (N, 3) in G grasp frames: points @ R[g] - o_loc[g], with R (G, 3, 3)
+    the frames' axes as columns and o_loc (G, 3) their origins in those axes (one GEMM for all frames)."""
+    flat = points @ R.transpose(1, 0, 2).reshape(3, -1)                            # (N, G * 3)
+    return flat.reshape(len(points), len(R), 3).transpose(1, 0, 2) - o_loc[:, None, :]
 
 
 def narrowest_share(section: np.ndarray, approach_group: np.ndarray, depth_group: np.ndarray) -> np.ndarray:
@@ -294,7 +300,7 @@ class SingleViewGraspGenerator:
         step = max(1, cfg.chunk_elements // max(nt, 1))
         for s0 in range(0, G, step):
             g = np.arange(s0, min(G, s0 + step))
-            loc = np.matmul(Pt[None], R[g]) - o_loc[g, None, :]                    # (g, nt, 3)
+            loc = grasp_coordinates(Pt, R[g], o_loc[g])                            # (g, nt, 3)
             x, y, z = loc[..., 0], loc[..., 1], loc[..., 2]
             slab = (np.abs(x) <= fw) & (z >= -L) & (z <= tip)
             lo, hi, ok = cross_section_runs(y, slab, cfg.bin_size, cfg.gap, half)
@@ -318,7 +324,7 @@ class SingleViewGraspGenerator:
         step = max(1, cfg.chunk_elements // max(M, 1))
         for s0 in range(0, len(live), step):
             g = live[s0:s0 + step]
-            loc = np.matmul(C[None], R[g]) - o_loc[g, None, :]                     # (g, M, 3)
+            loc = grasp_coordinates(C, R[g], o_loc[g])                             # (g, M, 3)
             x, y, z = loc[..., 0], loc[..., 1], loc[..., 2]
             lo, hi = sec_lo[g], sec_hi[g]
             yc = 0.5 * (lo + hi)
