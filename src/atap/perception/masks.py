@@ -24,6 +24,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import open3d as o3d
 
+from atap.config_io import DictConfig
 from atap.errors import ConfigError, PerceptionError
 from atap.geometry.camera import backproject
 from atap.geometry.transforms import apply
@@ -120,7 +121,7 @@ class SimSegmentationMasks:
 # ------------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class GeometricSegmenterConfig:
+class GeometricSegmenterConfig(DictConfig):
     """Parameters of :class:`GeometricSegmenter` (metres)."""
 
     voxel_size: float = 0.004
