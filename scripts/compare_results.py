@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
 """Compare two results directories row by row: the behaviour check of a refactor.
 
-    python scripts/compare_results.py results/dev results/dev_head [--seeds 0-9]
+    python scripts/compare_results.py results/dev results/dev_head [--seeds 0-9] [--out FILE.md]
 
 Rows are matched on (task, seed, method). Every field must be equal except those that name the
-code rather than its behaviour: the key and config hash, timings, runtime and the schema version;
+code rather than its behaviour: the key and config hash, timings, runtime and the schema version,
+and any nested timing named ``t_*_s`` (older rows kept the gt-grasp planning time in its terms);
 ``sim`` (absent before schema 2) is ignored, and ``config`` is compared on the keys both rows have
 (fields a later commit added are listed, not compared). Floats compare exactly, NaN equal to NaN.
-Prints one line per differing row and a summary; exit status 1 when any row differs or is missing.
+Prints one line per differing row and a summary (``--out`` also writes them as markdown); exit
+status 1 when any row differs or is missing.
 """
 
 from __future__ import annotations
@@ -16,10 +18,12 @@ import argparse
 import gzip
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
 IGNORED = {"key", "config_hash", "timings", "runtime", "schema", "sim"}
+TIMING = re.compile(r"t_\w+_s")
 
 
 def read_rows(path: Path) -> dict[tuple, dict]:
@@ -45,6 +49,8 @@ def diff(a, b, path: str = "") -> list[str]:
     if isinstance(a, dict) and isinstance(b, dict):
         out = []
         for k in sorted(set(a) | set(b), key=str):
+            if isinstance(k, str) and TIMING.fullmatch(k):
+                continue
             if k not in a or k not in b:
                 out.append(f"{path}.{k} only in {'head' if k not in a else 'base'}")
             else:
@@ -91,10 +97,11 @@ def main() -> int:
     ap.add_argument("base")
     ap.add_argument("head")
     ap.add_argument("--seeds", type=parse_seeds, default=None)
+    ap.add_argument("--out", default=None, help="also write the lines as a markdown file")
     args = ap.parse_args()
     base, head = read_rows(Path(args.base)), read_rows(Path(args.head))
     keys = sorted(k for k in base if args.seeds is None or k[1] in args.seeds)
-    n_same, n_diff, missing, added = 0, 0, [], set()
+    n_same, n_diff, missing, added, lines = 0, 0, [], set(), []
     for k in keys:
         if k not in head:
             missing.append(k)
@@ -106,15 +113,18 @@ def main() -> int:
         d = diff(b, h)
         if d:
             n_diff += 1
-            print(f"DIFF {'/'.join(map(str, k))}: {'; '.join(d[:5])}{' ...' if len(d) > 5 else ''}")
+            lines.append(f"DIFF {'/'.join(map(str, k))}: {'; '.join(d[:5])}{' ...' if len(d) > 5 else ''}")
         else:
             n_same += 1
     if added:
-        print(f"config fields only in head (not compared): {sorted(added)}")
-    for k in missing:
-        print(f"MISSING in head: {'/'.join(map(str, k))}")
-    print(f"{n_same} of {len(keys)} rows identical in every field but {sorted(IGNORED)}; "
-          f"{n_diff} differ, {len(missing)} missing")
+        lines.append(f"config fields only in head (not compared): {sorted(added)}")
+    lines += [f"MISSING in head: {'/'.join(map(str, k))}" for k in missing]
+    lines.append(f"{n_same} of {len(keys)} rows identical in every field but {sorted(IGNORED)}; "
+                 f"{n_diff} differ, {len(missing)} missing")
+    print("\n".join(lines))
+    if args.out:
+        Path(args.out).write_text(f"# Behaviour check: {args.base} against {args.head}\n\n"
+                                  + "".join(f"- {line}\n" for line in lines))
     return 0 if n_diff == 0 and not missing else 1
 
 

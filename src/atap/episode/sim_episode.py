@@ -140,15 +140,13 @@ def gt_grasp_decision(world, scene, exec_cfg=None) -> GraspDecision:
     execution settings ``exec_cfg``, GraspExecConfig defaults when None)."""
     from atap.sim.gt_grasps import gt_affordance_grasps
 
-    t0 = time.perf_counter()
     grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1,
                                   exec_cfg=exec_cfg)
-    terms = {"t_gt_planning_s": time.perf_counter() - t0}
     if not grasps:
-        return GraspDecision(None, 0.0, 0.0, terms, "gt-mesh", ok=False, reason="no GT grasp passed the checks",
+        return GraspDecision(None, 0.0, 0.0, {}, "gt-mesh", ok=False, reason="no GT grasp passed the checks",
                              step=0, termination="gt")
     g = grasps[0]
-    return GraspDecision(g.T_base_grasp, g.width, g.quality, terms, "gt-mesh", step=0, termination="gt")
+    return GraspDecision(g.T_base_grasp, g.width, g.quality, {}, "gt-mesh", step=0, termination="gt")
 
 
 def run_episode(world, scene, method: str = "atap", config=None, instruction: str | None = None,
@@ -166,6 +164,7 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     try:
         if method == "gt-grasp":
             decision, poses = gt_grasp_decision(world, scene, exec_cfg), [world.camera_pose()]
+            gt_planning = time.perf_counter() - t0
         else:
             session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress,
                                                             observers)
@@ -190,7 +189,8 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     timings: dict = {"loop": loop_time, "execution": exec_time, "total": time.perf_counter() - t0}
     trace = [r.to_dict() for r in session.trace] if session is not None else []
     if method == "gt-grasp" and isinstance(decision, GraspDecision):
-        trace = [{"t": 0, "n_frames": 1, "decision": "grasp", "termination": "gt", "timings": dict(decision.terms),
+        trace = [{"t": 0, "n_frames": 1, "decision": "grasp", "termination": "gt",
+                  "timings": {"gt_planning": gt_planning},
                   "notes": [f"gt-grasp (ORACLE): GT-planned grasp on the GT mesh; {decision.reason or 'found'}"]}]
     for rec in trace:
         for k, v in rec["timings"].items():

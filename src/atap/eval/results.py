@@ -38,7 +38,10 @@ runtime                executor, worker (host:pid), attempts, finished_at (UTC I
 =====================  ====================================================================
 
 ``timings``, ``runtime`` and ``error.traceback`` are the only fields that may differ between two
-runs of the same inputs (:func:`strip_nondeterministic`); everything else is a function of them.
+runs of the same inputs on one machine (:func:`strip_nondeterministic`); everything else is a
+function of them. Across machines (another CPU or BLAS build) floats may differ in their last bits,
+and the physics of grasp execution can amplify that into other outcomes: compare rows from one
+machine (``scripts/compare_results.py``).
 
 Writing: the runner's parent process is the only writer. Each row is one ``write`` of one line,
 then ``flush`` and ``os.fsync``; a process killed mid-write leaves at most a torn last line, which
