@@ -26,6 +26,6 @@ def test_readme_blocks_match_the_report_files():
 def test_a_changed_figure_is_detected(tmp_path):
     tool = _tool()
     text = (ROOT / "README.md").read_text()
-    m = tool.BLOCK.search(text)
+    m = next(b for b in tool.BLOCK.finditer(text) if "|" in b.group("body"))   # a table block
     tampered = text[:m.start("body")] + m.group("body").replace("|", "| 99.9 |", 1) + text[m.end("body"):]
     assert tool.render(tampered) != tampered
