@@ -198,7 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", default=None,
                    help="YAML config (any subset of the ATAP sections and of world / scene / execution)")
     s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="config override, repeatable (e.g. --set planner.T=3, --set world.depth_noise_rel=0.01)")
+                   help="config override, repeatable (e.g. --set planner.T=3, "
+                        "--set world.depth_noise_rel=0.01)")
     s.add_argument("--artifacts", action="store_true", help="also write each episode's full JSON (with trace)")
     s.add_argument("--rrd-dir", default=None, metavar="DIR",
                    help="also write one rerun recording per episode into DIR (needs atap[viewer]; off by default)")

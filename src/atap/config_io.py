@@ -12,6 +12,8 @@ fields only: the kernels it configures take the values as required arguments.
 from __future__ import annotations
 
 import copy
+import hashlib
+import json
 from dataclasses import fields
 from typing import Any
 
@@ -79,6 +81,11 @@ def apply_overrides(d: dict, overrides: list[str] | None) -> dict:
             raise ConfigError(f"override {item!r}: unknown field {last!r}; known: {known}")
         node[last] = value
     return d
+
+
+def dict_hash(d: dict) -> str:
+    """Short stable hash (10 hex) of a JSON-able dict (key order does not matter)."""
+    return hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:10]
 
 
 def read_yaml_mapping(path: str) -> dict:

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 from dataclasses import dataclass, field, replace
 
-from atap.config_io import DictConfig, apply_overrides, read_yaml_mapping
+from atap.config_io import DictConfig, apply_overrides, dict_hash, read_yaml_mapping
 from atap.errors import ConfigError
 from atap.grasping.config import AntipodalConfig, RankingConfig, SingleViewConfig
 from atap.perception.config import PerceptionConfig
@@ -105,7 +103,7 @@ class ATAPConfig(DictConfig):
 
     def hash(self) -> str:
         """Short stable hash of the effective config (part of a benchmark row's key)."""
-        return hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True, default=str).encode()).hexdigest()[:10]
+        return dict_hash(self.to_dict())
 
     def with_overrides(self, overrides: list[str] | None) -> "ATAPConfig":
         """Apply ``section.field=value`` (or ``field=value``) overrides; values are parsed as YAML."""

@@ -179,7 +179,7 @@ def record_episode(task: str, seed: int, out: str | Path, steps: int = 1, robot:
                 return m
 
         session = ATAP(config, robot=robot_for(robot), mask_provider=_Tap()).start(scene.task.instruction, world.observe())
-        decision, _ = drive_session(session, world, max_frames=steps, on_unreachable="stop")
+        decision, _ = drive_session(session, world, max_frames=steps, grasp_if_unreachable=False)
         for i, (obs, m) in enumerate(zip(session.frames, recorded)):
             entries.append(write_frame(out, i, Observation(obs.rgb, obs.depth, obs.K, obs.T_base_cam, obs.T_base_ee), m))
         meta = {"format": FORMAT, "instruction": scene.task.instruction, "robot": robot, "frames": entries,

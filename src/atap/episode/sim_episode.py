@@ -99,17 +99,18 @@ def classify_failure(gt_affordance: np.ndarray, decision: GraspDecision | None, 
     return "grasp_execution", outcome.reason if outcome is not None else "not executed"
 
 
-def drive_session(session, world, progress=None, max_frames: int | None = None, on_unreachable: str = "grasp"):
+def drive_session(session, world, progress=None, max_frames: int | None = None,
+                  grasp_if_unreachable: bool = True):
     """The closed loop in the world, written once: step ``session``, move the camera to each NextView
     and hand it the new frame, until a GraspDecision or ``max_frames`` frames. An unreachable view
-    stops the loop: ``on_unreachable="grasp"`` selects the grasp now (``force_grasp``, noted),
-    ``"stop"`` returns that NextView. Returns (decision, camera poses of the frames)."""
+    stops the loop: with ``grasp_if_unreachable`` the grasp is selected now (``force_grasp``, noted),
+    else that NextView is returned. Returns (decision, camera poses of the frames)."""
     poses = [world.camera_pose()]
     decision = session.step()
     while isinstance(decision, NextView) and (max_frames is None or len(poses) < max_frames):
         res = world.move_camera_to(decision.T_base_cam)
         if not res.ok:
-            if on_unreachable == "grasp":
+            if grasp_if_unreachable:
                 session.notes.append(f"view move failed ({res.reason}); stopping the view loop")
                 decision = session.force_grasp("view_unreachable")
             break

@@ -17,7 +17,6 @@ loses only the episodes in flight (at most ``2 × workers``); a torn last line i
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import socket
 import sys
@@ -27,6 +26,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
 
+from atap.config_io import dict_hash
 from atap.errors import ConfigError
 from atap.eval.executors import Guarded, make_executor, run_all
 from atap.eval.results import (EPISODES_DIR, RESULTS_FILE, SCHEMA_VERSION, ResultsWriter, append_run_record,
@@ -73,8 +73,7 @@ def _file_sha(path: str) -> str:
 
 def study_hash(config: dict, sim: dict) -> str:
     """Short stable hash (10 hex) of a method's effective ATAPConfig dict and the SimConfig dict."""
-    blob = json.dumps({"atap": config, "sim": sim}, sort_keys=True, default=str)
-    return hashlib.sha1(blob.encode()).hexdigest()[:10]
+    return dict_hash({"atap": config, "sim": sim})
 
 
 def load_study_config(path: str | None, overrides: list[str] | None = None):
@@ -86,9 +85,9 @@ def load_study_config(path: str | None, overrides: list[str] | None = None):
 
     data = read_yaml_mapping(path) if path else {}
     sim_data = {k: data.pop(k) for k in SIM_SECTIONS if k in data}
-    is_sim = [o.split("=", 1)[0].strip().split(".")[0] in SIM_SECTIONS for o in overrides or []]
-    sim_over = [o for o, s in zip(overrides or [], is_sim) if s]
-    atap_over = [o for o, s in zip(overrides or [], is_sim) if not s]
+    sim_over, atap_over = [], []
+    for o in overrides or []:
+        (sim_over if o.split("=", 1)[0].strip().split(".")[0] in SIM_SECTIONS else atap_over).append(o)
     return (ATAPConfig.from_dict(data).with_overrides(atap_over),
             SimConfig.from_dict(sim_data).with_overrides(sim_over))
 
@@ -119,7 +118,8 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
     sha = _file_sha(objects) if objects else None
     rrd_dir = os.path.abspath(rrd_dir) if rrd_dir else None
     effective = {m: effective_config(m, config) for m in methods}
-    cfgs = {m: (c.to_dict(), study_hash(c.to_dict(), sim_dict)) for m, c in effective.items()}
+    dicts = {m: c.to_dict() for m, c in effective.items()}
+    cfgs = {m: (d, study_hash(d, sim_dict)) for m, d in dicts.items()}
     seen, specs = set(), []
     for task in tasks:
         for seed in seeds:
@@ -138,7 +138,8 @@ def base_row(spec: EpisodeSpec) -> dict:
     return {
         "schema": SCHEMA_VERSION, "key": spec.key, "status": "ok", "error": None,
         "task": spec.task, "seed": spec.seed, "method": spec.method,
-        "config": spec.config, "sim": spec.sim, "config_hash": spec.config_hash, "objects": spec.objects, "objects_sha": spec.objects_sha,
+        "config": spec.config, "sim": spec.sim, "config_hash": spec.config_hash, "objects": spec.objects,
+        "objects_sha": spec.objects_sha,
         "gs": False, "fgs": False, "steps": None, "o_aff": None, "o_aff_bin": None,
         "failure_stage": None, "failure_reason": "", "affordance_visibility": None,
         "affordance_precision": None, "affordance_loose_ok": None,

@@ -1,7 +1,7 @@
 """Configuration of the grasping stage: the antipodal generator and the Q(g) ranking (Sec. IV.D).
 
-The dataclasses are JSON-able (``to_dict`` / ``from_dict`` of :class:`atap.config_io.DictConfig`) so a results row can say exactly
-which settings produced a grasp. Invalid values raise :class:`atap.errors.ConfigError`.
+The dataclasses are JSON-able (``to_dict`` / ``from_dict`` of :class:`atap.config_io.DictConfig`), so
+a results row can say exactly which settings produced a grasp. Invalid values raise :class:`atap.errors.ConfigError`.
 """
 
 from __future__ import annotations

@@ -70,7 +70,8 @@ def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checke
     the target; the samples within 4 cm of the GT affordance are its target cloud, the rest of the
     target, the other objects and the table its collision cloud. Kept: both contacts on the GT
     affordance (within 4 mm of a GT affordance point), the centre within 1.5 cm of it. Verified in
-    the simulator with execute_grasp's settings (``exec_cfg``, GraspExecConfig defaults when None): at the grasp pose, with
+    the simulator with execute_grasp's settings (``exec_cfg``, GraspExecConfig defaults when None): at
+    the grasp pose, with
     the fingers opened as execution opens them (planned width + open_margin), the hand is reachable
     and clear of everything (see :func:`_grasp_pose_clear`), and
     :func:`~atap.sim.grasp_exec.check_grasp_motion` finds the pre-grasp, approach and lift paths.

@@ -435,7 +435,8 @@ def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, sce
 
     objects_file: YAML user-object spec; its objects of the task's category become the targets,
     the others join the clutter. world_cfg.seed None (the default) takes ``seed``; exec_cfg: the grasp
-    execution the solvability check plans for (GraspExecConfig defaults when None). Returns the world (camera at the initial top-down view) and the
+    execution the solvability check plans for (GraspExecConfig defaults when None). Returns the
+    world (camera at the initial top-down view) and the
     Scene; the caller owns the world (close it). Raises ConfigError for an unknown task and
     RuntimeError when no valid scene is found in ``max_attempts`` draws.
     """
