@@ -16,11 +16,6 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 METHOD = {"perception", "planning", "grasping", "geometry"}
 UPPER = {"sim", "eval", "episode", "cli"}
 
-#: The one known exception, open in issue 10: the GT grasp planner of the scene sampler and gt-grasp
-#: uses the method's antipodal sampler (replacing it moves the scene set; see docs/architecture.md).
-KNOWN_EXCEPTIONS = {("atap.sim.gt_grasps", "atap.grasping.antipodal"), ("atap.sim.gt_grasps", "atap.grasping.config"),
-                    ("atap.sim.gt_grasps", "atap.grasping.gripper")}
-
 
 def _modules() -> dict[str, Path]:
     mods = {}
@@ -70,8 +65,7 @@ def graph():
 def test_imports_follow_the_layer_rule(graph):
     _, edges = graph
     bad = layer_violations(edges)
-    assert bad - KNOWN_EXCEPTIONS == set(), f"imports against the layer rule: {sorted(bad - KNOWN_EXCEPTIONS)}"
-    assert KNOWN_EXCEPTIONS <= bad, "a known exception is gone: remove it from KNOWN_EXCEPTIONS"
+    assert bad == set(), f"imports against the layer rule: {sorted(bad)}"
 
 
 def test_the_rule_catches_an_upward_import():

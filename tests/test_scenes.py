@@ -85,7 +85,8 @@ def test_scene_contents_visibility_and_solvability(scenes, task):
     assert 0.0 <= scene.o_aff <= 1.0 and scene.o_aff_bin in ("low", "moderate", "high")
     o_aff, _, v_ref = occlusion_o_aff(world, scene.target_id, world.camera_pose())
     assert o_aff == pytest.approx(scene.o_aff) and v_ref > 0
-    assert gt_affordance_grasps(world, scene.target_id, max_checked=12, max_feasible=1)
+    assert scene.gt_grasp is not None        # executed with GS and FGS by the sampler
+    assert gt_affordance_grasps(world, scene.target_id, scene.seed, max_checked=30, max_feasible=1)
 
 
 @pytest.mark.parametrize("task", list(TASK_SEEDS))
@@ -186,7 +187,7 @@ def test_gt_affordance_grasp_executes_with_gs_and_fgs(task):
     cfg = SceneConfig(n_clutter=(0, 0), check_solvable=False, mode_weights={TASKS[task].category: {"none": 1.0}})
     world, scene = sample_scene(task, 5, scene_cfg=cfg)
     try:
-        grasps = gt_affordance_grasps(world, scene.target_id, max_checked=8, max_feasible=2)
+        grasps = gt_affordance_grasps(world, scene.target_id, max_checked=30, max_feasible=2)
         assert grasps
         state = world.save_state()
         outcomes = []

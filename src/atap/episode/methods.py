@@ -108,8 +108,8 @@ def _grasp_aware(config: ATAPConfig, robot, world, scene) -> ATAP:
 
 def _gt_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
     """Bound "gt-grasp" (EXPLICITLY ORACLE, reads simulator GT): no perception and no views; executes
-    the best GT-planned on-affordance grasp of the scene (``atap.sim.gt_grasps.gt_affordance_grasps``,
-    GT meshes, verified with the execution settings). The ceiling the world allows."""
+    the GT grasp whose trial execution proved the scene solvable (``Scene.gt_grasp``; the simulator's
+    own planner, :mod:`atap.sim.gt_grasps`, on the GT meshes). The ceiling the world allows."""
     raise ConfigError("gt-grasp runs no session: run it with atap.episode.sim_episode.run_episode")
 
 

@@ -136,17 +136,19 @@ def run_session_in_world(world, scene, method, config, instruction: str | None =
 
 
 def gt_grasp_decision(world, scene, exec_cfg=None) -> GraspDecision:
-    """The ``gt-grasp`` bound's decision: the best GT-planned on-affordance grasp (ORACLE: GT meshes),
-    the scene sampler's own solvability planner run with a larger check budget (planned for the
-    execution settings ``exec_cfg``, GraspExecConfig defaults when None)."""
+    """The ``gt-grasp`` bound's decision (ORACLE: GT meshes): the GT grasp whose execution proved the
+    scene solvable (``scene.gt_grasp``), or, when the sampler did not verify one, the best grasp of
+    the simulator's GT planner with a larger check budget (planned for ``exec_cfg``)."""
     from atap.sim.gt_grasps import gt_affordance_grasps
 
-    grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1,
-                                  exec_cfg=exec_cfg)
-    if not grasps:
-        return GraspDecision(None, 0.0, 0.0, {}, "gt-mesh", ok=False, reason="no GT grasp passed the checks",
-                             step=0, termination="gt")
-    g = grasps[0]
+    g = scene.gt_grasp
+    if g is None:
+        grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1,
+                                      exec_cfg=exec_cfg)
+        if not grasps:
+            return GraspDecision(None, 0.0, 0.0, {}, "gt-mesh", ok=False, reason="no GT grasp passed the checks",
+                                 step=0, termination="gt")
+        g = grasps[0]
     return GraspDecision(g.T_base_grasp, g.width, g.quality, {}, "gt-mesh", step=0, termination="gt")
 
 

@@ -70,8 +70,8 @@ class GraspExecConfig(DictConfig):
     min_closed_width: float = 0.002
     """Fingers closing to less than this opening (m) have grasped nothing."""
     try_flipped: bool = True
-    """When the grasp's pre-grasp / approach path is infeasible (IK or arm collision), try its twin
-    rotated 180° about the approach axis (the same grasp for a symmetric parallel-jaw gripper)."""
+    """When the grasp's pre-grasp, approach or lift path is infeasible (IK or arm collision), use its
+    twin rotated 180° about the approach axis (the same grasp for a symmetric parallel-jaw gripper)."""
 
     def __post_init__(self):
         for name in ("pregrasp_offset", "approach_speed", "path_step", "grasp_force", "close_time",
@@ -145,14 +145,10 @@ def execute_grasp(world, T_base_grasp: np.ndarray, width: float, target_id: int,
     T_obj_start = world.object_pose(target_id)
     affordance_dist = _affordance_distance_fn(world, target_id, T_obj_start, affordance_points_world)
 
-    path = _approach_path(world, T_base_grasp, opening, cfg)
-    if isinstance(path, GraspOutcome) and cfg.try_flipped:   # planning failed ("ik" / pre-grasp "collision")
-        T_twin = T_base_grasp @ make_T(np.diag([-1.0, -1.0, 1.0]))
-        twin = _approach_path(world, T_twin, opening, cfg)
-        if not isinstance(twin, GraspOutcome):
-            path, T_base_grasp = twin, T_twin
-    if isinstance(path, GraspOutcome):
-        return path
+    planned = _plan_motion(world, T_base_grasp, opening, cfg)
+    if isinstance(planned, GraspOutcome):
+        return planned
+    T_base_grasp, path, lift = planned
     panda = world.panda
     panda.set_arm_q(path[0])
     panda.set_finger_width(opening)
@@ -172,9 +168,6 @@ def execute_grasp(world, T_base_grasp: np.ndarray, width: float, target_id: int,
         return GraspOutcome(False, False, "missed", finger_width=closed_width, max_contact_force=max_force,
                             detail="fingers closed without holding the target between both pads")
 
-    lift = _lift_path(world, T_base_grasp, path[-1], cfg)
-    if isinstance(lift, GraspOutcome):
-        return lift
     _follow_path(world, lift, cfg.lift_height / cfg.lift_speed, watch_forces=False, cfg=cfg, grip=True)
     _hold(world, lift[-1], cfg.hold_time, cfg)
 
@@ -191,19 +184,25 @@ def check_grasp_motion(world, T_base_grasp: np.ndarray, width: float, cfg: Grasp
     opening = float(min(width + cfg.open_margin, PANDA_MAX_OPENING))
     saved = world.panda.snapshot()
     try:
-        for T in (T_base_grasp, T_base_grasp @ make_T(np.diag([-1.0, -1.0, 1.0]))):
-            path = _approach_path(world, T, opening, cfg)
-            if isinstance(path, GraspOutcome):
-                reason = path.reason
-            elif isinstance(_lift_path(world, T, path[-1], cfg), GraspOutcome):
-                reason = "ik"
-            else:
-                return ReachResult(True, "ok")
-            if not cfg.try_flipped:
-                break
-        return ReachResult(False, reason)
+        planned = _plan_motion(world, T_base_grasp, opening, cfg)
     finally:
         world.panda.restore(saved)
+    return ReachResult(False, planned.reason) if isinstance(planned, GraspOutcome) else ReachResult(True, "ok")
+
+
+def _plan_motion(world, T_base_grasp: np.ndarray, opening: float, cfg: GraspExecConfig):
+    """(grasp pose, approach path (N, 7), lift path (M, 7)) for the grasp or, when its approach or
+    lift cannot be planned and ``cfg.try_flipped``, for its 180° twin about the approach axis (the
+    same grasp for a symmetric parallel-jaw hand); else the first failure as a GraspOutcome."""
+    first = None
+    for T in (T_base_grasp, T_base_grasp @ make_T(np.diag([-1.0, -1.0, 1.0])))[:2 if cfg.try_flipped else 1]:
+        path = _approach_path(world, T, opening, cfg)
+        lift = path if isinstance(path, GraspOutcome) else _lift_path(world, T, path[-1], cfg)
+        if not isinstance(lift, GraspOutcome):
+            return T, path, lift
+        first = first or lift
+    return first
+
 
 def _approach_path(world, T_base_grasp: np.ndarray, opening: float, cfg: GraspExecConfig):
     """(N, 7) joint waypoints from the pre-grasp to the grasp, or a failed GraspOutcome."""

@@ -1,24 +1,27 @@
 """GT grasps on the affordance that the simulated Panda can execute (GT meshes; evaluation / oracle
-only): the scene sampler's solvability check and the oracle's grasps.
+only): the scene sampler's solvability check and the ``gt-grasp`` bound.
 
-:func:`gt_affordance_grasps` plans with atap.grasping's antipodal generator (imported inside it), a known
-exception to the layer rule that sim imports no grasping; it is kept to this one module.
+The proposals are the simulator's own (:mod:`atap.sim.gt_antipodal`, exact antipodal pairs on the GT
+collision pieces); nothing of the method's grasp code (atap.grasping) is used, so tuning the method
+cannot change which scenes exist.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import trimesh
-from scipy.spatial import cKDTree
 
 from atap.geometry.transforms import apply, invert
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
-from atap.sim.grasp_exec import GraspExecConfig, check_grasp_motion
+from atap.sim.grasp_exec import GraspExecConfig, check_grasp_motion, execute_grasp
+from atap.sim.gt_antipodal import GT_PARAMS, GTGrasp, antipodal_pairs, below_table, grasp_poses, hand_collides, quality
 from atap.sim.world import World
 
 
 def _surface_points(world: World, body: int, n: int, seed: int) -> np.ndarray:
-    mesh = world.model(body).mesh
+    """(n, 3) world samples on the body's convex collision pieces (what the physics touches: a
+    ring's pieces are chords that reach into its hole)."""
+    mesh = trimesh.util.concatenate([c for part in world.model(body).parts for c in part.collision])
     pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
     return apply(world.object_pose(body), np.asarray(pts))
 
@@ -32,13 +35,6 @@ def _diverse(grasps: list, min_dist: float = 0.008, min_angle_deg: float = 25.0)
                for h in out):
             out.append(g)
     return out
-
-
-#: Finger width (m) of the hand model behind the GT grasp proposals: the sim Panda finger's extent
-#: across the pad over its last 1.5 cm (1.8–2.1 cm), where it enters a loop. The default planning
-#: model (atap.grasping.gripper.PANDA_HAND) is wider (2.4 cm, the finger's base) plus 2 mm padding:
-#: conservative for noisy clouds, but it can never put a finger through a scissors loop.
-GT_FINGER_WIDTH = 0.020
 
 
 def _grasp_pose_clear(world: World, target_id: int, T_hand: np.ndarray, opening: float) -> bool:
@@ -60,50 +56,65 @@ def _grasp_pose_clear(world: World, target_id: int, T_hand: np.ndarray, opening:
         panda.restore(saved)
 
 
-def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25,
-                         max_feasible: int | None = None, exec_cfg: GraspExecConfig | None = None) -> list:
-    """Grasps on the GT affordance that the simulated Panda can execute (GT meshes; evaluation /
-    oracle only — the scene sampler's solvability check).
-
-    Proposals: antipodal grasps (:class:`~atap.grasping.antipodal.AntipodalGraspGenerator`, default
-    config but no collision padding and the finger width GT_FINGER_WIDTH) on GT surface samples of
-    the target; the samples within 4 cm of the GT affordance are its target cloud, the rest of the
-    target, the other objects and the table its collision cloud. Kept: both contacts on the GT
-    affordance (within 4 mm of a GT affordance point), the centre within 1.5 cm of it. Verified in
-    the simulator with execute_grasp's settings (``exec_cfg``, GraspExecConfig defaults when None): at
-    the grasp pose, with
-    the fingers opened as execution opens them (planned width + open_margin), the hand is reachable
-    and clear of everything (see :func:`_grasp_pose_clear`), and
-    :func:`~atap.sim.grasp_exec.check_grasp_motion` finds the pre-grasp, approach and lift paths.
-    Up to ``max_checked`` proposals (best quality first, near-duplicates skipped) are verified;
-    stops after ``max_feasible`` feasible ones (None: all checked). Returns the feasible
-    GraspCandidates.
-    """
-    from dataclasses import replace
-
-    from atap.grasping.antipodal import AntipodalGraspGenerator
-    from atap.grasping.config import AntipodalConfig
-    from atap.grasping.gripper import PANDA_HAND
-
-    exec_cfg = exec_cfg or GraspExecConfig()
-    target = _surface_points(world, target_id, 4000, seed)
-    aff_pts = world.affordance_points_world(target_id)
-    aff = cKDTree(aff_pts)
-    near = aff.query(target)[0] <= 0.04
-    if near.sum() < 30:
+def _proposals(world: World, target_id: int, seed: int, exec_cfg: GraspExecConfig, max_candidates: int = 2000
+               ) -> list[GTGrasp]:
+    """Antipodal GT proposals that pass the hand pre-filter, best quality first (world frame): the
+    ``max_candidates`` best poses are pre-filtered, in blocks, until 40 diverse ones passed."""
+    model = world.model(target_id)
+    T_obj = world.object_pose(target_id)
+    aff_world = world.affordance_points_world(target_id)
+    p1, p2, q_cone = antipodal_pairs(model, apply(invert(T_obj), aff_world), exec_cfg.open_margin, seed)
+    if len(p1) == 0:
         return []
-    others = [b for b in world.object_ids if b != target_id]
-    scene = [target[~near]] + [_surface_points(world, b, 1500, seed) for b in others]
-    c = aff_pts.mean(axis=0)
-    gx, gy = np.meshgrid(np.linspace(-0.2, 0.2, 41), np.linspace(-0.2, 0.2, 41))
-    scene.append(np.stack([gx.ravel() + c[0], gy.ravel() + c[1], np.zeros(gx.size)], axis=1))
-    generator = AntipodalGraspGenerator(AntipodalConfig(collision_padding=0.0),
-                                        hand=replace(PANDA_HAND, finger_width=GT_FINGER_WIDTH))
-    grasps = generator.generate(target[near], np.concatenate(scene), np.random.default_rng(seed))
-    on_aff = [g for g in grasps if g.contacts is not None and aff.query(g.center)[0] <= 0.015
-              and np.all(aff.query(g.contacts)[0] <= 0.004)]
+    p1, p2 = apply(T_obj, p1), apply(T_obj, p2)
+    T, pair = grasp_poses(p1, p2)
+    width = np.linalg.norm(p2 - p1, axis=1)[pair]
+    q = quality(T, q_cone[pair], aff_world.mean(axis=0))
+    order = np.argsort(-q, kind="stable")[:max_candidates]
+    target, others = _obstacle_points(world, target_id, aff_world.mean(axis=0), seed)
+    opening = np.minimum(width + exec_cfg.open_margin, PANDA_MAX_OPENING)
+    order = order[~below_table(T[order], opening[order])]
+    out = []
+    for chunk in np.array_split(order, max(1, len(order) // 256)):
+        free = ~hand_collides(T[chunk], opening[chunk], others, exec_cfg.pregrasp_offset, GT_PARAMS.pad_others)
+        free[free] = ~hand_collides(T[chunk[free]], opening[chunk[free]], target, exec_cfg.pregrasp_offset,
+                                    GT_PARAMS.pad_target)
+        out += [GTGrasp(T[i], float(width[i]), np.stack([p1[pair[i]], p2[pair[i]]]), float(q[i]))
+                for i in chunk[free]]
+        if len(_diverse(out)) >= 40:
+            break
+    return out
+
+
+def _obstacle_points(world: World, target_id: int, centre: np.ndarray, seed: int, radius: float = 0.3
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """GT surface samples within ``radius`` of ``centre``: the target's (N, 3), dense, and the other
+    bodies' (M, 3), one per 4 mm voxel."""
+    target = _surface_points(world, target_id, 4000, seed)
+    others = [_surface_points(world, b, 1500, seed) for b in world.object_ids if b != target_id]
+    others = np.concatenate(others) if others else np.zeros((0, 3))
+    others = others[np.all(np.abs(others - centre) <= radius, axis=1)]
+    _, first = np.unique(np.floor(others / 0.004).astype(np.int64), axis=0, return_index=True)
+    return target, others[np.sort(first)]
+
+
+def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25,
+                         max_feasible: int | None = None, exec_cfg: GraspExecConfig | None = None) -> list[GTGrasp]:
+    """Grasps on the GT affordance that the simulated Panda can execute (GT meshes; evaluation /
+    oracle only).
+
+    Proposals: :mod:`atap.sim.gt_antipodal` (antipodal pairs on the GT collision pieces, both
+    contacts on the GT affordance, hand boxes clear of every GT surface sample), best quality first,
+    near-duplicates skipped. Up to ``max_checked`` are verified in the simulator with execute_grasp's
+    settings (``exec_cfg``, GraspExecConfig defaults when None): at the grasp pose, with the fingers
+    opened as execution opens them, the hand is reachable and clear of everything
+    (:func:`_grasp_pose_clear`), and :func:`~atap.sim.grasp_exec.check_grasp_motion` finds the
+    pre-grasp, approach and lift paths. Stops after ``max_feasible`` feasible ones (None: all
+    checked). Returns the feasible :class:`~atap.sim.gt_antipodal.GTGrasp`.
+    """
+    exec_cfg = exec_cfg or GraspExecConfig()
     feasible = []
-    for g in _diverse(on_aff)[:max_checked]:
+    for g in _diverse(_proposals(world, target_id, seed, exec_cfg))[:max_checked]:
         opening = min(g.width + exec_cfg.open_margin, PANDA_MAX_OPENING)
         if not _grasp_pose_clear(world, target_id, g.T_base_grasp @ invert(T_HAND_GRASP), opening):
             continue
@@ -112,3 +123,20 @@ def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checke
             if max_feasible is not None and len(feasible) >= max_feasible:
                 break
     return feasible
+
+
+def executed_gt_grasp(world: World, target_id: int, seed: int, max_checked: int, exec_cfg: GraspExecConfig
+                      ) -> tuple[GTGrasp | None, dict]:
+    """The first feasible GT grasp (:func:`gt_affordance_grasps`) executed in the simulator from the
+    current state, which is restored afterwards: (the grasp when its execution gave GS and FGS, else
+    None; the execution outcome as a dict, empty when no grasp was feasible)."""
+    grasps = gt_affordance_grasps(world, target_id, seed, max_checked=max_checked, max_feasible=1,
+                                  exec_cfg=exec_cfg)
+    if not grasps:
+        return None, {}
+    state = world.save_state()
+    try:
+        outcome = execute_grasp(world, grasps[0].T_base_grasp, grasps[0].width, target_id, cfg=exec_cfg)
+    finally:
+        world.restore_state(state)
+    return (grasps[0] if outcome.fgs else None), outcome.to_dict()

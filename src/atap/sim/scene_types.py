@@ -4,6 +4,7 @@ scenes; its module docstring describes the occlusion modes)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from atap.config_io import DictConfig
 from atap.errors import ConfigError
@@ -63,6 +64,9 @@ class SceneConfig(DictConfig):
     """The target must cover at least this many pixels of the initial view."""
     check_solvable: bool = True
     """Reject scenes without a collision-free, reachable grasp on the GT affordance."""
+    verify_by_execution: bool = True
+    """With check_solvable: the GT grasp is also executed (state restored after); the scene is
+    rejected unless it gives GS and FGS."""
     max_attempts: int = 25
     """Attempts (each a fresh draw, same occlusion mode) before giving up with an error."""
     settle_steps: int = 1500
@@ -111,6 +115,9 @@ class Scene:
     """Occlusion mode of the draw (OCCLUSION_MODES)."""
     occluder_ids: list[int] = field(default_factory=list)
     """The clutter placed to occlude the affordance (stand, boxes); a subset of clutter_ids."""
+    gt_grasp: Any = None
+    """The GT grasp (atap.sim.gt_antipodal.GTGrasp) that proved the scene solvable (ORACLE; for the
+    gt-grasp bound only), None when the check was off."""
 
     @property
     def o_aff_bin(self) -> str:

@@ -27,8 +27,12 @@ The mode is drawn from ``default_rng([seed])`` once per seed; rejected draws are
 the same mode, so the modes' shares do not depend on which scenes happen to be rejected.
 
 Rejection (``Scene.rejected`` counts the reasons): anything left moving or off the table after
-settling, the target not visible in the initial view, or no collision-free, reachable grasp on the
-GT affordance (:func:`~atap.sim.gt_grasps.gt_affordance_grasps`, GT meshes, as active_grasp does).
+settling, the target not visible in the initial view, no collision-free, reachable grasp on the
+GT affordance (:func:`~atap.sim.gt_grasps.gt_affordance_grasps`, the simulator's own planner on the
+GT meshes, as active_grasp does: ``no_affordance_grasp``), or, with
+``SceneConfig.verify_by_execution`` (default), that grasp failing when executed (``gt_grasp_slip``,
+``gt_grasp_missed``, ...; the world state is restored after the trial). A scene therefore counts as
+solvable only when its GT grasp really gives GS and FGS; it is kept as ``Scene.gt_grasp``.
 Every random draw of attempt ``a`` comes from ``numpy.random.default_rng([seed, a])``, so a seed
 always gives the same scene.
 """
@@ -46,7 +50,8 @@ from atap.errors import ConfigError
 from atap.geometry.transforms import apply, make_T
 from atap.sim import layout
 from atap.sim.grasp_exec import GraspExecConfig
-from atap.sim.gt_grasps import gt_affordance_grasps
+from atap.sim.gt_antipodal import GTGrasp
+from atap.sim.gt_grasps import executed_gt_grasp, gt_affordance_grasps
 from atap.sim.gt_visibility import occlusion_o_aff
 from atap.sim.model import ObjectModel, Part
 from atap.sim.objects import make_bottle, make_clutter, make_target
@@ -387,10 +392,10 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
         if len(clutter_ids) < cfg.n_clutter[0]:
             raise SceneRejected("clutter_unplaceable")
         world.settle(cfg.settle_steps)
-        _check_scene(world, target_id, cfg, exec_cfg)
+        gt_grasp = _check_scene(world, target_id, seed, cfg, exec_cfg)
         o_aff, _, _ = occlusion_o_aff(world, target_id, world.camera_pose())
         scene = Scene(task, seed, attempt, target_id, clutter_ids, support_id, o_aff, mode != "none",
-                      mode=mode, occluder_ids=occluder_ids)
+                      mode=mode, occluder_ids=occluder_ids, gt_grasp=gt_grasp)
         return world, scene
     except BaseException:
         world.close()
@@ -418,15 +423,26 @@ def _check_at_rest(world: World, lin_tol: float = 0.01, ang_tol: float = 0.1) ->
             raise SceneRejected("off_table")
 
 
-def _check_scene(world: World, target_id: int, cfg: SceneConfig, exec_cfg: GraspExecConfig) -> None:
+def _check_scene(world: World, target_id: int, seed: int, cfg: SceneConfig, exec_cfg: GraspExecConfig
+                 ) -> GTGrasp | None:
+    """Rejects the draw (SceneRejected) or returns the GT grasp that proved it solvable (None when
+    the solvability check is off)."""
     _check_target_placed(world, target_id)
     _check_at_rest(world)
     seg = world.observe().sim.segmentation
     if int(np.sum(seg == target_id)) < cfg.min_target_pixels:
         raise SceneRejected("target_not_visible")
-    if cfg.check_solvable and not gt_affordance_grasps(world, target_id, max_checked=12, max_feasible=1,
-                                                   exec_cfg=exec_cfg):
-        raise SceneRejected("no_affordance_grasp")
+    if not cfg.check_solvable:
+        return None
+    if not cfg.verify_by_execution:
+        grasps = gt_affordance_grasps(world, target_id, seed, max_checked=30, max_feasible=1, exec_cfg=exec_cfg)
+        if not grasps:
+            raise SceneRejected("no_affordance_grasp")
+        return grasps[0]
+    grasp, outcome = executed_gt_grasp(world, target_id, seed, max_checked=30, exec_cfg=exec_cfg)
+    if grasp is None:
+        raise SceneRejected("no_affordance_grasp" if not outcome else f"gt_grasp_{outcome['reason']}")
+    return grasp
 
 
 def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, scene_cfg: SceneConfig | None = None,
