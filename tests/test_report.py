@@ -185,6 +185,24 @@ def test_issue_targets_measured_from_rows(tmp_path):
     assert "**missed**" in text and "not measured" in text
 
 
+def test_scene_rejections_counted_once_per_scene(tmp_path):
+    """targets.md lists the sampler's rejected draws per task, each scene counted once (not per method)."""
+    from atap.eval.targets import scene_rejections, write_targets
+
+    rows = []
+    for method in ("atap", "gt-grasp"):
+        for seed, rej in ((0, {"gt_grasp_slip": 2}), (1, {}), (2, {"gt_grasp_slip": 1, "no_affordance_grasp": 1})):
+            r = _row("mug-pour", seed, method, fgs=True, o_aff=0.5, episode_s=1.0)
+            r["scene"] = {"rejected": rej}
+            rows.append(r)
+    rows.append(_row("knife-cut", 0, "atap", fgs=True, o_aff=0.5, episode_s=1.0))        # an old row: no scene field
+    (tmp_path / RESULTS_FILE).write_text("\n".join(dumps_row(r) for r in rows) + "\n")
+    got = scene_rejections(load_rows(tmp_path))
+    assert got == {"mug-pour": (3, {"gt_grasp_slip": 3, "no_affordance_grasp": 1}), "knife-cut": (1, {})}
+    text = write_targets(load_rows(tmp_path), tmp_path, tmp_path)[0].read_text()
+    assert "| mug-pour | 3 | gt_grasp_slip 3, no_affordance_grasp 1 |" in text and "| knife-cut | 1 | none |" in text
+
+
 def test_report_on_a_seed_subset(results):
     """`atap report DIR --seeds A-B`: the tables count only those seeds and their header says so."""
     assert cli_main(["report", str(results), "--seeds", "0-1"]) == 0

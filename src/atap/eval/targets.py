@@ -57,6 +57,22 @@ def occlusion_mix(rows: list[dict]) -> dict[str, dict[str, float]]:
     return out
 
 
+def scene_rejections(rows: list[dict]) -> dict[str, tuple[int, dict[str, int]]]:
+    """task -> (scenes, {reason: rejected draws}) summed over the unique scenes of ``rows`` (each row's
+    ``scene.rejected``: the draws the sampler threw away before the accepted one)."""
+    scenes = {(r["task"], r["seed"]): (r.get("scene") or {}).get("rejected") or {}
+              for r in rows if not is_scene_error(r)}
+    out = {}
+    for task in task_order(rows):
+        counts: dict[str, int] = {}
+        for (t, _), rej in scenes.items():
+            if t == task:
+                for k, v in rej.items():
+                    counts[k] = counts.get(k, 0) + int(v)
+        out[task] = (sum(t == task for t, _ in scenes), dict(sorted(counts.items())))
+    return out
+
+
 def issue_targets(rows: list[dict]) -> list[Target]:
     """The issue's targets on ``rows``, in the issue's order."""
     table = {e["variant"]: e for e in table_i(rows)}
@@ -121,7 +137,15 @@ def write_targets(rows: list[dict], out: Path, results_dir) -> list[Path]:
           "The issue states its targets on seeds 0–99; these are measured on the rows of this directory "
           f"(the header above gives their number). {HOW}\n",
           _md_table(["target", "measured", "threshold", "verdict"], body),
-          f"\n{n_met} of {n_measured} measured targets met.\n"]
+          f"\n{n_met} of {n_measured} measured targets met.\n",
+          "## Scene rejections (what the world could not offer)\n",
+          "Draws the scene sampler threw away before each accepted scene, by reason, summed over the scenes "
+          "above. `gt_grasp_*`: the GT grasp failed when executed (a scene counts as solvable only when it "
+          "gives GS and FGS, and `gt-grasp` then executes that grasp); `no_affordance_grasp`: no GT grasp "
+          "passed the planner's checks.\n",
+          _md_table(["task", "scenes", "rejected draws by reason"],
+                    [[t, str(n), ", ".join(f"{k} {v}" for k, v in c.items()) or "none"]
+                     for t, (n, c) in scene_rejections(rows).items()])]
     p = out / "targets.md"
     p.write_text("\n".join(md))
     return [p]
