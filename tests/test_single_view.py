@@ -13,7 +13,8 @@ from atap.geometry.camera import backproject
 from atap.geometry.transforms import apply
 from atap.grasping.config import SingleViewConfig
 from atap.grasping.ranking import rank_grasps
-from atap.grasping.single_view import SingleViewGraspGenerator, cross_section_runs, narrowest_share
+from atap.grasping.single_view import (SingleViewGraspGenerator, cross_section_runs, narrowest_share, orientation_set,
+                                      principal_axes)
 
 
 def _view(mesh: trimesh.Trimesh, T_base_cam: np.ndarray):
@@ -120,6 +121,38 @@ def test_cross_section_runs_and_narrowest_share():
     assert not ok[0]                                               # the seed's own bin is empty
     q = narrowest_share(np.array([0.01, 0.02, 0.03]), np.array([0, 0, 1]), np.array([0, 0, 0]))
     assert q.tolist() == [1.0, 0.5, 1.0]
+
+
+def test_local_azimuth_frame_follows_a_yawed_handle():
+    """azimuth_frame="local": the approaches start from the handle's own axis (GPD's local frame), so one
+    near-horizontal approach runs along a handle yawed 30°, which the world frame misses; the
+    generator still proposes a correct grasp with it."""
+    yaw = np.deg2rad(30.0)
+    axis = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    box = trimesh.creation.box([0.10, 0.015, 0.015])
+    box.apply_transform(trimesh.transformations.rotation_matrix(yaw, [0, 0, 1]))
+    box.apply_translation([0.45, 0.0, 0.0075])
+    _, p, _ = _view(box, orbit_pose(np.array([0.45, 0.0, 0.0]), 0.3, np.deg2rad(50), 0.4))
+    seed = p[np.argmin(np.linalg.norm(p - [0.45, 0.0, 0.015], axis=1))][None]   # top face, mid-handle
+    t = principal_axes(p, seed, 0.02)
+    assert abs(t[0] @ axis) > 0.98
+    up = np.array([[0.0, 0.0, 1.0]])
+
+    def best_alignment(tangents):
+        A, _, _ = orientation_set(up, (70.0,), 1, tangents)
+        h = A[0, :, :2] / np.linalg.norm(A[0, :, :2], axis=1, keepdims=True)
+        return np.max(np.abs(h @ axis[:2]))
+
+    assert best_alignment(t) > 0.99 and best_alignment(None) < 0.9
+    A0, B0, _ = orientation_set(up, (0.0, 70.0), 6)
+    A1, B1, _ = orientation_set(up, (0.0, 70.0), 6, np.zeros((1, 3)))     # degenerate tangent: world frame
+    assert np.array_equal(A0, A1) and np.array_equal(B0, B1)
+    grasps, _ = _generate(box, orbit_pose(np.array([0.45, 0.0, 0.0]), 0.3, np.deg2rad(50), 0.4),
+                          azimuth_frame="local")
+    best = _check_best(grasps, box, max_width=0.015 + 0.012 + 0.006)
+    assert abs(best.closing_axis @ axis) < 0.5, "closing axis should run across the handle"
+    with pytest.raises(ConfigError, match="azimuth_frame"):
+        SingleViewConfig(azimuth_frame="camera")
 
 
 def test_too_few_points_and_bad_config():

@@ -201,6 +201,12 @@ class SingleViewConfig(DictConfig):
     """Approach tilts (deg) away from the seed's inward normal -n; each non-zero tilt at 4 azimuths."""
     n_closing_angles: int = 6
     """Closing axes per approach, evenly spaced over 180° in the plane ⊥ approach."""
+    azimuth_frame: str = "world"
+    """Where the tilt azimuths and closing angles start: "world" (a world axis ⊥ the seed normal) or
+    "local" (the principal axis of the target points within ``local_frame_radius`` of the seed, as
+    GPD's local reference frame: approaches along and across a handle, whatever its yaw)."""
+    local_frame_radius: float = 0.02
+    """Neighbourhood radius (m) of the "local" azimuth frame."""
     depths: tuple[float, ...] = (-0.007, 0.004, 0.016)
     """Distances (m) the fingertip-pad centre goes past the seed along the approach (AnyGrasp: 1–4 cm);
     negative keeps it short of the seed (the pad still reaches ``tip_extension`` further: low parts)."""
@@ -251,7 +257,7 @@ class SingleViewConfig(DictConfig):
 
     def __post_init__(self) -> None:
         for name in ("normal_radius", "focus_radius", "bin_size", "gap", "max_opening", "free_eps",
-                     "scene_crop_radius"):
+                     "scene_crop_radius", "local_frame_radius"):
             _positive(name, getattr(self, name))
         for name in ("voxel_size", "width_margin", "min_section", "collision_padding", "approach_clearance",
                      "imagined_contact_penalty",
@@ -261,6 +267,8 @@ class SingleViewConfig(DictConfig):
             raise ConfigError(f"max_opening={self.max_opening}: exceeds the Panda hand's {PANDA_MAX_OPENING} m")
         if not 0.0 <= self.focus_fraction <= 1.0:
             raise ConfigError(f"focus_fraction={self.focus_fraction!r}: must be in [0, 1]")
+        if self.azimuth_frame not in ("world", "local"):
+            raise ConfigError(f"azimuth_frame={self.azimuth_frame!r}: use 'world' or 'local'")
         if not 0.0 <= self.max_unknown <= 1.0:
             raise ConfigError(f"max_unknown={self.max_unknown!r}: must be in [0, 1]")
         if not self.tilt_deg or any(not (0.0 <= float(t) < 90.0) for t in self.tilt_deg):

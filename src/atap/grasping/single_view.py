@@ -56,15 +56,20 @@ def seen_free(points: np.ndarray, frames: Sequence | None, eps: float) -> np.nda
     return free
 
 
-def orientation_set(normals: np.ndarray, tilts_deg: Sequence[float], n_closing: int
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Approach / closing axes per seed. normals: (S, 3) outward unit normals.
+def orientation_set(normals: np.ndarray, tilts_deg: Sequence[float], n_closing: int,
+                    tangents: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Approach / closing axes per seed. normals: (S, 3) outward unit normals. tangents: (S, 3) axes
+    the tilt azimuths and closing angles start from (projected ⊥ n; e.g. :func:`principal_axes`,
+    GPD's local frame), None for a world axis ⊥ n.
 
     Returns a (S, O, 3), b (S, O, 3) unit and ⊥, and head (S, O) = |a · n|, O = n_tilt_dirs · n_closing.
     """
     n = np.asarray(normals, float)
     e = np.eye(3)[np.argmin(np.abs(n), axis=1)]
     t1, _ = unit(np.cross(n, e))
+    if tangents is not None:
+        tl, norm = unit(tangents - np.einsum("sk,sk->s", tangents, n)[:, None] * n)
+        t1 = np.where((norm > 1e-6)[:, None], tl, t1)       # a tangent along n keeps the world axis
     t2 = np.cross(n, t1)
     dirs = []
     for tilt in tilts_deg:
@@ -82,6 +87,18 @@ def orientation_set(normals: np.ndarray, tilts_deg: Sequence[float], n_closing: 
     A, B = A.reshape(S, -1, 3), B.reshape(S, -1, 3)
     head = np.abs(np.einsum("sok,sk->so", A, n))
     return A, B, head
+
+
+def principal_axes(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
+    """(S, 3) unit principal axis (largest-variance direction) of the points (N, 3) within ``radius``
+    of each centre (S, 3): along a handle or a ring's wire. Zero rows where fewer than 3 points are near."""
+    tree = cKDTree(points)
+    out = np.zeros((len(centres), 3))
+    for i, nb in enumerate(tree.query_ball_point(centres, radius)):
+        if len(nb) >= 3:
+            X = points[nb] - points[nb].mean(axis=0)
+            out[i] = np.linalg.eigh(X.T @ X)[1][:, -1]
+    return out
 
 
 def cross_section_runs(y: np.ndarray, in_slab: np.ndarray, bin_size: float, gap: float, half_range: float
@@ -227,7 +244,9 @@ class SingleViewGraspGenerator:
             info.update(n_grasps=0, t_total_s=time.perf_counter() - t0,
                         reason="no observed target point has a usable normal (degenerate cloud)")
             return [], info
-        A, B, head = orientation_set(normals[seeds], cfg.tilt_deg, cfg.n_closing_angles)
+        tangents = (principal_axes(P, P[seeds], cfg.local_frame_radius) if cfg.azimuth_frame == "local"
+                    else None)
+        A, B, head = orientation_set(normals[seeds], cfg.tilt_deg, cfg.n_closing_angles, tangents)
         O, D = A.shape[1], len(cfg.depths)
         # candidate g = (seed s, orientation o, depth d), flattened
         a = np.repeat(A.reshape(-1, 3), D, axis=0)
