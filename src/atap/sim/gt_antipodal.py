@@ -30,7 +30,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from atap.geometry.transforms import apply
-from atap.robot import PANDA_MAX_OPENING
+from atap.robot import PANDA_FINGER_LENGTH, PANDA_MAX_OPENING
 from atap.sim.mesh_kernels import inside_convex, sample_surface
 from atap.sim.model import ObjectModel
 
@@ -58,16 +58,12 @@ class GTGraspParams:
     finger_thickness: float = 0.012
     """Finger extent along the closing axis outside the opening (m): the pad's 1.2 cm; the sim finger's
     hull reaches further out toward its base, which the simulator check judges."""
-    finger_length: float = 0.045
+    finger_length: float = PANDA_FINGER_LENGTH
     """Finger extent behind the pad centre along -approach (m)."""
     tip_extension: float = 0.010
     """Finger extent in front of the pad centre (m)."""
     palm_extent: tuple[float, float, float] = (0.06, 0.20, 0.06)
     """Hand body (x, y, z) extent behind the fingers (m)."""
-    pad_target: float = 0.0
-    """Box inflation (m) against the target's dense samples."""
-    pad_others: float = 0.0
-    """Box inflation (m) against the other bodies' 4 mm samples."""
 
 
 GT_PARAMS = GTGraspParams()
@@ -145,12 +141,17 @@ def _outer_samples(model: ObjectModel, n: int, rng: np.random.Generator) -> tupl
     return np.concatenate(pts), np.concatenate(nrm)
 
 
+def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit axes (S, 3) ⊥ the unit vectors n (S, 3) and to each other."""
+    e = np.eye(3)[np.argmin(np.abs(n), axis=1)]
+    t1 = np.cross(n, e)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(n, t1)
+
+
 def _closing_dirs(n1: np.ndarray, tilt_deg: float) -> np.ndarray:
     """(S, 5, 3) closing axes: -n1 and 4 tilts of it by tilt_deg."""
-    e = np.eye(3)[np.argmin(np.abs(n1), axis=1)]
-    t1 = np.cross(n1, e)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(n1, t1)
+    t1, t2 = _tangents(n1)
     th = np.deg2rad(tilt_deg)
     dirs = [-n1] + [-(np.cos(th) * n1 + np.sin(th) * (np.cos(p) * t1 + np.sin(p) * t2))
                     for p in (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi)]
@@ -184,10 +185,7 @@ def grasp_poses(p1: np.ndarray, p2: np.ndarray, params: GTGraspParams = GT_PARAM
     """(G, 4, 4) grasp frames (+z approach, +y closing = p1 -> p2) over the approach angles and
     depths, and (G,) the index of the contact pair each one grasps."""
     b = (p2 - p1) / np.linalg.norm(p2 - p1, axis=1, keepdims=True)
-    e = np.eye(3)[np.argmin(np.abs(b), axis=1)]
-    u = np.cross(b, e)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(b, u)
+    u, v = _tangents(b)
     c = 0.5 * (p1 + p2)
     Ts, idx = [], []
     for th in np.arange(params.n_approach) * 2 * np.pi / params.n_approach:
@@ -201,20 +199,20 @@ def grasp_poses(p1: np.ndarray, p2: np.ndarray, params: GTGraspParams = GT_PARAM
     return np.concatenate(Ts), np.concatenate(idx)
 
 
-def hand_collides(T: np.ndarray, opening: np.ndarray, points: np.ndarray, pregrasp_offset: float, pad: float,
+def hand_collides(T: np.ndarray, opening: np.ndarray, points: np.ndarray, pregrasp_offset: float,
                   params: GTGraspParams = GT_PARAMS) -> np.ndarray:
-    """(G,) bool: the hand boxes at grasp frames T (G, 4, 4), fingers opened to ``opening`` (G,),
-    swept back to the pre-grasp and inflated by ``pad`` (m; negative shrinks), hold a point (N, 3)."""
+    """(G,) bool: the hand boxes at grasp frames T (G, 4, 4), fingers opened to ``opening`` (G,) and
+    swept back to the pre-grasp, hold a point (N, 3)."""
     g = params
-    fx, L, tip, th = g.finger_width / 2 + pad, g.finger_length + pad, g.tip_extension + pad, g.finger_thickness
-    px, py, pz = g.palm_extent[0] / 2 + pad, g.palm_extent[1] / 2 + pad, g.palm_extent[2]
+    fx, L, tip, th = g.finger_width / 2, g.finger_length, g.tip_extension, g.finger_thickness
+    px, py, pz = g.palm_extent[0] / 2, g.palm_extent[1] / 2, g.palm_extent[2]
     R, t = T[:, :3, :3], T[:, :3, 3]
     hit = np.zeros(len(T), bool)
     for c in np.array_split(np.arange(len(T)), max(1, len(T) // 32)):
         local = points[None] @ R[c] - t[c][:, None, :] @ R[c]             # (C, N, 3) grasp frames
         x, y, z = np.abs(local[..., 0]), np.abs(local[..., 1]), local[..., 2]     # (C, N)
         w = opening[c, None] / 2
-        finger = (x < fx) & (y > w - pad) & (y < w + th + pad) & (z > -L - pregrasp_offset) & (z < tip)
+        finger = (x < fx) & (y > w) & (y < w + th) & (z > -L - pregrasp_offset) & (z < tip)
         palm = (x < px) & (y < py) & (z > -L - pz - pregrasp_offset) & (z < -L)
         hit[c] = np.any(finger | palm, axis=1)
     return hit

@@ -14,7 +14,7 @@ import trimesh
 from atap.geometry.transforms import apply, invert
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
 from atap.sim.grasp_exec import GraspExecConfig, check_grasp_motion, execute_grasp
-from atap.sim.gt_antipodal import GT_PARAMS, GTGrasp, antipodal_pairs, below_table, grasp_poses, hand_collides, quality
+from atap.sim.gt_antipodal import GTGrasp, antipodal_pairs, below_table, grasp_poses, hand_collides, quality
 from atap.sim.world import World
 
 
@@ -58,8 +58,9 @@ def _grasp_pose_clear(world: World, target_id: int, T_hand: np.ndarray, opening:
 
 def _proposals(world: World, target_id: int, seed: int, exec_cfg: GraspExecConfig, max_candidates: int = 2000
                ) -> list[GTGrasp]:
-    """Antipodal GT proposals that pass the hand pre-filter, best quality first (world frame): the
-    ``max_candidates`` best poses are pre-filtered, in blocks, until 40 diverse ones passed."""
+    """Antipodal GT proposals that pass the hand pre-filter, best quality first, near-duplicates
+    skipped (world frame): the ``max_candidates`` best poses are pre-filtered, in blocks, until 40
+    diverse ones passed."""
     model = world.model(target_id)
     T_obj = world.object_pose(target_id)
     aff_world = world.affordance_points_world(target_id)
@@ -71,31 +72,29 @@ def _proposals(world: World, target_id: int, seed: int, exec_cfg: GraspExecConfi
     width = np.linalg.norm(p2 - p1, axis=1)[pair]
     q = quality(T, q_cone[pair], aff_world.mean(axis=0))
     order = np.argsort(-q, kind="stable")[:max_candidates]
-    target, others = _obstacle_points(world, target_id, aff_world.mean(axis=0), seed)
+    obstacles = _obstacle_points(world, target_id, aff_world.mean(axis=0), seed)
     opening = np.minimum(width + exec_cfg.open_margin, PANDA_MAX_OPENING)
     order = order[~below_table(T[order], opening[order])]
-    out = []
+    out: list[GTGrasp] = []
     for chunk in np.array_split(order, max(1, len(order) // 256)):
-        free = ~hand_collides(T[chunk], opening[chunk], others, exec_cfg.pregrasp_offset, GT_PARAMS.pad_others)
-        free[free] = ~hand_collides(T[chunk[free]], opening[chunk[free]], target, exec_cfg.pregrasp_offset,
-                                    GT_PARAMS.pad_target)
-        out += [GTGrasp(T[i], float(width[i]), np.stack([p1[pair[i]], p2[pair[i]]]), float(q[i]))
-                for i in chunk[free]]
-        if len(_diverse(out)) >= 40:
+        free = ~hand_collides(T[chunk], opening[chunk], obstacles, exec_cfg.pregrasp_offset)
+        out = _diverse(out + [GTGrasp(T[i], float(width[i]), np.stack([p1[pair[i]], p2[pair[i]]]), float(q[i]))
+                              for i in chunk[free]])
+        if len(out) >= 40:
             break
     return out
 
 
 def _obstacle_points(world: World, target_id: int, centre: np.ndarray, seed: int, radius: float = 0.3
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """GT surface samples within ``radius`` of ``centre``: the target's (N, 3), dense, and the other
-    bodies' (M, 3), one per 4 mm voxel."""
+                     ) -> np.ndarray:
+    """(N, 3) GT surface samples: the target's, dense, then the other bodies' within ``radius`` of
+    ``centre``, one per 4 mm voxel."""
     target = _surface_points(world, target_id, 4000, seed)
     others = [_surface_points(world, b, 1500, seed) for b in world.object_ids if b != target_id]
     others = np.concatenate(others) if others else np.zeros((0, 3))
     others = others[np.all(np.abs(others - centre) <= radius, axis=1)]
     _, first = np.unique(np.floor(others / 0.004).astype(np.int64), axis=0, return_index=True)
-    return target, others[np.sort(first)]
+    return np.concatenate([target, others[np.sort(first)]])
 
 
 def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checked: int = 25,
@@ -114,7 +113,7 @@ def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checke
     """
     exec_cfg = exec_cfg or GraspExecConfig()
     feasible = []
-    for g in _diverse(_proposals(world, target_id, seed, exec_cfg))[:max_checked]:
+    for g in _proposals(world, target_id, seed, exec_cfg)[:max_checked]:
         opening = min(g.width + exec_cfg.open_margin, PANDA_MAX_OPENING)
         if not _grasp_pose_clear(world, target_id, g.T_base_grasp @ invert(T_HAND_GRASP), opening):
             continue
