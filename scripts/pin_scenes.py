@@ -18,9 +18,9 @@ from atap.cli import _seeds
 from atap.sim.scenes import TASKS, sample_scene
 
 
-def pin(task: str, seed: int) -> dict:
+def pin(task: str, seed: int, cache_dir: str | None = None) -> dict:
     """The pinned record of one scene: attempt, mode, o_aff and T_base_target (rounded to 0.1 mm / 1e-4)."""
-    world, scene = sample_scene(task, seed)
+    world, scene = sample_scene(task, seed, cache_dir=cache_dir)
     try:
         T = world.object_pose(scene.target_id)
         return {"task": task, "seed": seed, "attempt": scene.attempt, "mode": scene.mode,
@@ -34,8 +34,9 @@ def main() -> None:
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--seeds", type=_seeds, default=_seeds("0-29"))
     ap.add_argument("--out", default="tests/data/scene_fixture.json")
+    ap.add_argument("--scene-cache", default=None, metavar="DIR", help="reuse a benchmark's scene cache")
     a = ap.parse_args()
-    rows = [pin(t, s) for t in a.tasks.split(",") for s in a.seeds]
+    rows = [pin(t, s, a.scene_cache) for t in a.tasks.split(",") for s in a.seeds]
     with open(a.out, "w") as f:
         json.dump({"scenes": rows}, f, indent=1)
     print(f"pinned {len(rows)} scenes to {a.out}")

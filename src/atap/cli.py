@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -115,7 +116,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         require_rerun()   # fail before any episode runs
     specs = plan_episodes(args.tasks, seeds, methods, config, objects_file=args.objects,
-                          with_trace=args.artifacts, rrd_dir=args.rrd_dir, sim=sim)
+                          with_trace=args.artifacts, rrd_dir=args.rrd_dir, sim=sim,
+                          scene_cache=None if args.no_scene_cache else (args.scene_cache or
+                                                                        os.path.join(args.out, "scene_cache")))
     summary = run_bench(specs, args.out, executor=args.executor, workers=args.workers, ray_address=args.ray_address,
                         retries=args.retries, artifacts=args.artifacts, retry_errors=args.retry_errors,
                         progress=not args.quiet,
@@ -203,6 +206,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--artifacts", action="store_true", help="also write each episode's full JSON (with trace)")
     s.add_argument("--rrd-dir", default=None, metavar="DIR",
                    help="also write one rerun recording per episode into DIR (needs atap[viewer]; off by default)")
+    s.add_argument("--scene-cache", default=None, metavar="DIR",
+                   help="where the methods of a (task, seed) share its drawn scene (default: OUT/scene_cache; "
+                        "rows are the same without it)")
+    s.add_argument("--no-scene-cache", action="store_true", help="draw every episode's scene afresh")
     s.add_argument("--retries", type=int, default=1, help="re-runs of a failed or lost episode (default 1)")
     s.add_argument("--retry-errors", action="store_true", help="re-run episodes whose stored row is an error")
     s.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -57,6 +57,9 @@ class EpisodeSpec:
     """Return the full episode dict with its trace (for --artifacts)."""
     rrd_dir: str | None = None
     """Absolute directory for a rerun recording of the episode (--rrd-dir); not part of the key."""
+    scene_cache: str | None = None
+    """Absolute :class:`~atap.sim.scene_cache.SceneCache` directory (None: none); not part of the key
+    (a cached scene is the scene drawn without one)."""
 
     @property
     def key(self) -> str:
@@ -94,11 +97,12 @@ def load_study_config(path: str | None, overrides: list[str] | None = None):
 
 def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config=None,
                   objects_file: str | None = None, with_trace: bool = False,
-                  rrd_dir: str | None = None, sim=None) -> list[EpisodeSpec]:
+                  rrd_dir: str | None = None, sim=None, scene_cache: str | None = None) -> list[EpisodeSpec]:
     """The episodes of a study in a fixed order (task, seed, method); validates ids up front. Each
     episode carries its method's effective config (:func:`atap.episode.methods.effective_config`) and
     the world ``sim`` (SimConfig, defaults when None), hashed together, so an override of one
-    baseline's section re-runs only that baseline and a changed world re-runs everything."""
+    baseline's section re-runs only that baseline and a changed world re-runs everything. scene_cache:
+    a directory where the methods of one (task, seed) share its drawn scene (same rows, drawn once)."""
     from atap.episode.config import ATAPConfig
     from atap.episode.methods import METHODS, effective_config
     from atap.sim.scene_types import TASKS
@@ -117,6 +121,7 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
     objects = os.path.abspath(objects_file) if objects_file else None
     sha = _file_sha(objects) if objects else None
     rrd_dir = os.path.abspath(rrd_dir) if rrd_dir else None
+    scene_cache = os.path.abspath(scene_cache) if scene_cache else None
     effective = {m: effective_config(m, config) for m in methods}
     dicts = {m: c.to_dict() for m, c in effective.items()}
     cfgs = {m: (d, study_hash(d, sim_dict)) for m, d in dicts.items()}
@@ -125,7 +130,7 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
         for seed in seeds:
             for method in methods:
                 spec = EpisodeSpec(task, int(seed), method, *cfgs[method], sim_dict, objects, sha, with_trace,
-                                   rrd_dir)
+                                   rrd_dir, scene_cache)
                 if spec.key not in seen:
                     seen.add(spec.key)
                     specs.append(spec)
@@ -188,7 +193,8 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
         from atap.sim.sim_config import SimConfig
 
         sim = SimConfig.from_dict(spec.sim)
-        world, scene = sample_scene(spec.task, spec.seed, sim.world, sim.scene, spec.objects, sim.execution)
+        world, scene = sample_scene(spec.task, spec.seed, sim.world, sim.scene, spec.objects, sim.execution,
+                                    cache_dir=spec.scene_cache)
     except Exception as e:  # noqa: BLE001
         row["timings"] = {"scene": time.perf_counter() - t0, "episode": time.perf_counter() - t0}
         return error_row(spec, e, traceback_tail(), where="scene", row=row)

@@ -1,4 +1,4 @@
-"""Clutter object generators (box, can, bottle, bowl, plate; no affordance) and the meshes
+"""Clutter object generators (box, can, bottle, bowl, plate, the occluding cake stand; no affordance) and the meshes
 shipped with pybullet_data (category "toy")."""
 
 from __future__ import annotations
@@ -164,3 +164,35 @@ def _pbd_meshes(name: str) -> tuple[trimesh.Trimesh, tuple[trimesh.Trimesh, ...]
     for m in (visual, *pieces):
         m.apply_transform(T)
     return visual, tuple(pieces)
+
+
+def _cylinder(r0: float, r1: float, z0: float, z1: float, sections: int = 40) -> trimesh.Trimesh:
+    """Convex (truncated) cone of radius r0 at z0 and r1 at z1."""
+    t = np.linspace(0.0, 2 * np.pi, sections, endpoint=False)
+    ring = np.stack([np.cos(t), np.sin(t)], axis=1)
+    pts = np.concatenate([np.column_stack([r0 * ring, np.full(sections, z0)]),
+                          np.column_stack([r1 * ring, np.full(sections, z1)])])
+    return trimesh.convex.convex_hull(pts)
+
+
+def make_cake_stand(rng: np.random.Generator, plate_height: float, plate_radius: float) -> ObjectModel:
+    """Cake stand: a round base (radius 3–4 cm), a central column (radius 1.0–1.4 cm) and a plate
+    of ``plate_radius`` whose underside is at ``plate_height`` (object frame: z up, origin under the axis).
+
+    Three convex collision pieces; a ceramic look, 0.6–1.0 kg (the centre of mass lies on the axis,
+    so the stand is stable although the plate overhangs its base).
+    """
+    rb, tb = rng.uniform(0.030, 0.040), rng.uniform(0.010, 0.014)
+    rc, tp = rng.uniform(0.010, 0.014), rng.uniform(0.008, 0.012)
+    base = _cylinder(rb, rb - 0.004, 0.0, tb)
+    column = _cylinder(rc, rc * 0.85, tb - 0.001, plate_height + 0.001, 24)
+    plate = _cylinder(plate_radius - 0.004, plate_radius, plate_height, plate_height + tp, 48)
+    pieces = [base, column, plate]
+    grey = rng.uniform(0.8, 0.97)
+    rgba = (float(grey), float(grey * rng.uniform(0.9, 1.0)), float(grey * rng.uniform(0.85, 1.0)), 1.0)
+    m = ObjectModel(name="cake_stand", category="cake_stand",
+                    parts=[Part("body", trimesh.util.concatenate(pieces), [p.copy() for p in pieces])],
+                    rgba=rgba, mass=float(rng.uniform(0.6, 1.0)))
+    m.params = {"generator": "cake_stand", "base_radius": float(rb), "column_radius": float(rc),
+                "plate_height": float(plate_height), "plate_radius": float(plate_radius), "plate_thickness": float(tp)}
+    return m

@@ -29,7 +29,6 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from atap.geometry.transforms import apply
 from atap.robot import PANDA_FINGER_LENGTH, PANDA_MAX_OPENING
 from atap.sim.mesh_kernels import inside_convex, sample_surface
 from atap.sim.model import ObjectModel

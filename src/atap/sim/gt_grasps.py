@@ -124,18 +124,28 @@ def gt_affordance_grasps(world: World, target_id: int, seed: int = 0, max_checke
     return feasible
 
 
-def executed_gt_grasp(world: World, target_id: int, seed: int, max_checked: int, exec_cfg: GraspExecConfig
-                      ) -> tuple[GTGrasp | None, dict]:
-    """The first feasible GT grasp (:func:`gt_affordance_grasps`) executed in the simulator from the
-    current state, which is restored afterwards: (the grasp when its execution gave GS and FGS, else
-    None; the execution outcome as a dict, empty when no grasp was feasible)."""
-    grasps = gt_affordance_grasps(world, target_id, seed, max_checked=max_checked, max_feasible=1,
+def executed_gt_grasp(world: World, target_id: int, seed: int, max_checked: int, exec_cfg: GraspExecConfig,
+                      candidates: int = 1, trials: int = 1) -> tuple[GTGrasp | None, dict]:
+    """The first of up to ``candidates`` feasible GT grasps (:func:`gt_affordance_grasps`, best first)
+    whose ``trials`` executions all give GS and FGS, each execution from the current state, which is
+    restored afterwards. Returns (that grasp, its last outcome as a dict), or (None, the first failed
+    outcome; empty when no grasp was feasible).
+
+    Several trials catch grasps on a knife edge of the physics: PyBullet's restoreState does not
+    restore the contact caches, so executions from one state differ slightly, as episodes do."""
+    grasps = gt_affordance_grasps(world, target_id, seed, max_checked=max_checked, max_feasible=candidates,
                                   exec_cfg=exec_cfg)
-    if not grasps:
-        return None, {}
+    first_failure: dict = {}
     state = world.save_state()
-    try:
-        outcome = execute_grasp(world, grasps[0].T_base_grasp, grasps[0].width, target_id, cfg=exec_cfg)
-    finally:
-        world.restore_state(state)
-    return (grasps[0] if outcome.fgs else None), outcome.to_dict()
+    for g in grasps:
+        for _ in range(trials):
+            try:
+                outcome = execute_grasp(world, g.T_base_grasp, g.width, target_id, cfg=exec_cfg)
+            finally:
+                world.restore_state(state)
+            if not outcome.fgs:
+                first_failure = first_failure or outcome.to_dict()
+                break
+        else:
+            return g, outcome.to_dict()
+    return None, first_failure

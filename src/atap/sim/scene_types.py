@@ -67,6 +67,11 @@ class SceneConfig(DictConfig):
     verify_by_execution: bool = True
     """With check_solvable: the GT grasp is also executed (state restored after); the scene is
     rejected unless it gives GS and FGS."""
+    gt_candidates: int = 3
+    """With verify_by_execution: feasible GT grasps (best first) tried before the draw is rejected."""
+    gt_trials: int = 2
+    """With verify_by_execution: executions of a GT grasp, each from the same saved state, that must
+    all give GS and FGS (a grasp that wins one trial and slips in another is not a proof)."""
     max_attempts: int = 25
     """Attempts (each a fresh draw, same occlusion mode) before giving up with an error."""
     settle_steps: int = 1500
@@ -88,6 +93,8 @@ class SceneConfig(DictConfig):
                                   f"{OCCLUSION_MODES}")
             if cat != "mug" and w.get("pose", 0) > 0:
                 raise ConfigError(f"mode_weights[{cat!r}]: the 'pose' mode exists for mugs only")
+        if self.gt_candidates < 1 or self.gt_trials < 1:
+            raise ConfigError(f"gt_candidates={self.gt_candidates}, gt_trials={self.gt_trials}: need both >= 1")
         if self.max_attempts < 1:
             raise ConfigError("max_attempts must be >= 1")
 

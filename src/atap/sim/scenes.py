@@ -27,12 +27,13 @@ The mode is drawn from ``default_rng([seed])`` once per seed; rejected draws are
 the same mode, so the modes' shares do not depend on which scenes happen to be rejected.
 
 Rejection (``Scene.rejected`` counts the reasons): anything left moving or off the table after
-settling, the target not visible in the initial view, no collision-free, reachable grasp on the
-GT affordance (:func:`~atap.sim.gt_grasps.gt_affordance_grasps`, the simulator's own planner on the
-GT meshes, as active_grasp does: ``no_affordance_grasp``), or, with
-``SceneConfig.verify_by_execution`` (default), that grasp failing when executed (``gt_grasp_slip``,
-``gt_grasp_missed``, ...; the world state is restored after the trial). A scene therefore counts as
-solvable only when its GT grasp really gives GS and FGS; it is kept as ``Scene.gt_grasp``.
+settling, the target not visible in the initial view, no feasible grasp on the GT affordance
+(:func:`~atap.sim.gt_grasps.gt_affordance_grasps`, the simulator's own planner on the GT meshes:
+``no_affordance_grasp``), or, with ``SceneConfig.verify_by_execution`` (default), none of the
+``gt_candidates`` best of them giving GS and FGS in each of ``gt_trials`` executions from the
+saved state (``gt_grasp_slip``, ``gt_grasp_missed``, ... for the first failure). A scene counts as
+solvable only when its GT grasp really works; it is kept as ``Scene.gt_grasp``. The accepted draw
+is then rebuilt afresh (or from :mod:`atap.sim.scene_cache`), so no trial's physics history stays.
 Every random draw of attempt ``a`` comes from ``numpy.random.default_rng([seed, a])``, so a seed
 always gives the same scene.
 """
@@ -49,6 +50,7 @@ from scipy.spatial.transform import Rotation
 from atap.errors import ConfigError
 from atap.geometry.transforms import apply, make_T
 from atap.sim import layout
+from atap.sim.clutter import make_cake_stand
 from atap.sim.grasp_exec import GraspExecConfig
 from atap.sim.gt_antipodal import GTGrasp
 from atap.sim.gt_grasps import executed_gt_grasp, gt_affordance_grasps
@@ -56,6 +58,7 @@ from atap.sim.gt_visibility import occlusion_o_aff
 from atap.sim.model import ObjectModel, Part
 from atap.sim.objects import make_bottle, make_clutter, make_target
 from atap.sim.occlusion import hidden_by, ray_xy_at, reference_visible, shadows
+from atap.sim.scene_cache import SceneCache, scene_key
 from atap.sim.scene_types import TASKS, Scene, SceneConfig, TaskDef
 from atap.sim.world import World, WorldConfig
 
@@ -93,38 +96,6 @@ def _tall_box(rng: np.random.Generator) -> ObjectModel:
 
 def _occluder(rng: np.random.Generator) -> ObjectModel:
     return _tall_box(rng) if rng.random() < 0.6 else make_bottle(rng)
-
-
-def _cylinder(r0: float, r1: float, z0: float, z1: float, sections: int = 40) -> trimesh.Trimesh:
-    """Convex (truncated) cone of radius r0 at z0 and r1 at z1."""
-    t = np.linspace(0.0, 2 * np.pi, sections, endpoint=False)
-    ring = np.stack([np.cos(t), np.sin(t)], axis=1)
-    pts = np.concatenate([np.column_stack([r0 * ring, np.full(sections, z0)]),
-                          np.column_stack([r1 * ring, np.full(sections, z1)])])
-    return trimesh.convex.convex_hull(pts)
-
-
-def make_cake_stand(rng: np.random.Generator, plate_height: float, plate_radius: float) -> ObjectModel:
-    """Cake stand: a round base (radius 3–4 cm), a central column (radius 1.0–1.4 cm) and a plate
-    of ``plate_radius`` whose underside is at ``plate_height`` (object frame: z up, origin under the axis).
-
-    Three convex collision pieces; a ceramic look, 0.6–1.0 kg (the centre of mass lies on the axis,
-    so the stand is stable although the plate overhangs its base).
-    """
-    rb, tb = rng.uniform(0.030, 0.040), rng.uniform(0.010, 0.014)
-    rc, tp = rng.uniform(0.010, 0.014), rng.uniform(0.008, 0.012)
-    base = _cylinder(rb, rb - 0.004, 0.0, tb)
-    column = _cylinder(rc, rc * 0.85, tb - 0.001, plate_height + 0.001, 24)
-    plate = _cylinder(plate_radius - 0.004, plate_radius, plate_height, plate_height + tp, 48)
-    pieces = [base, column, plate]
-    grey = rng.uniform(0.8, 0.97)
-    rgba = (float(grey), float(grey * rng.uniform(0.9, 1.0)), float(grey * rng.uniform(0.85, 1.0)), 1.0)
-    m = ObjectModel(name="cake_stand", category="cake_stand",
-                    parts=[Part("body", trimesh.util.concatenate(pieces), [p.copy() for p in pieces])],
-                    rgba=rgba, mass=float(rng.uniform(0.6, 1.0)))
-    m.params = {"generator": "cake_stand", "base_radius": float(rb), "column_radius": float(rc),
-                "plate_height": float(plate_height), "plate_radius": float(plate_radius), "plate_thickness": float(tp)}
-    return m
 
 
 # ============================================================================ placement
@@ -357,7 +328,9 @@ def _place_clutter(world: World, models, n_wanted: int, target_id: int,
 
 # ============================================================================ sampling
 def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: WorldConfig, cfg: SceneConfig,
-               user_objects: list[ObjectModel], exec_cfg: GraspExecConfig) -> tuple[World, Scene]:
+               user_objects: list[ObjectModel], exec_cfg: GraspExecConfig, known: dict | None = None
+               ) -> tuple[World, Scene]:
+    """Draw attempt ``attempt``; known: {"gt_grasp": ...} of an accepted draw to rebuild (check skipped)."""
     rng = np.random.default_rng([seed, attempt])
     world = World(world_cfg)
     try:
@@ -392,7 +365,7 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
         if len(clutter_ids) < cfg.n_clutter[0]:
             raise SceneRejected("clutter_unplaceable")
         world.settle(cfg.settle_steps)
-        gt_grasp = _check_scene(world, target_id, seed, cfg, exec_cfg)
+        gt_grasp = _check_scene(world, target_id, seed, cfg, exec_cfg, known)
         o_aff, _, _ = occlusion_o_aff(world, target_id, world.camera_pose())
         scene = Scene(task, seed, attempt, target_id, clutter_ids, support_id, o_aff, mode != "none",
                       mode=mode, occluder_ids=occluder_ids, gt_grasp=gt_grasp)
@@ -423,38 +396,42 @@ def _check_at_rest(world: World, lin_tol: float = 0.01, ang_tol: float = 0.1) ->
             raise SceneRejected("off_table")
 
 
-def _check_scene(world: World, target_id: int, seed: int, cfg: SceneConfig, exec_cfg: GraspExecConfig
-                 ) -> GTGrasp | None:
+def _check_scene(world: World, target_id: int, seed: int, cfg: SceneConfig, exec_cfg: GraspExecConfig,
+                 known: dict | None) -> GTGrasp | None:
     """Rejects the draw (SceneRejected) or returns the GT grasp that proved it solvable (None when
-    the solvability check is off)."""
+    the solvability check is off; known["gt_grasp"] without any check when rebuilding an accepted draw)."""
     _check_target_placed(world, target_id)
     _check_at_rest(world)
     seg = world.observe().sim.segmentation
     if int(np.sum(seg == target_id)) < cfg.min_target_pixels:
         raise SceneRejected("target_not_visible")
-    if not cfg.check_solvable:
-        return None
+    if known is not None or not cfg.check_solvable:
+        return None if known is None else known["gt_grasp"]
     if not cfg.verify_by_execution:
         grasps = gt_affordance_grasps(world, target_id, seed, max_checked=30, max_feasible=1, exec_cfg=exec_cfg)
         if not grasps:
             raise SceneRejected("no_affordance_grasp")
         return grasps[0]
-    grasp, outcome = executed_gt_grasp(world, target_id, seed, max_checked=30, exec_cfg=exec_cfg)
+    grasp, outcome = executed_gt_grasp(world, target_id, seed, max_checked=30, exec_cfg=exec_cfg,
+                                       candidates=cfg.gt_candidates, trials=cfg.gt_trials)
     if grasp is None:
         raise SceneRejected("no_affordance_grasp" if not outcome else f"gt_grasp_{outcome['reason']}")
     return grasp
 
 
 def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, scene_cfg: SceneConfig | None = None,
-                 objects_file: str | None = None, exec_cfg: GraspExecConfig | None = None) -> tuple[World, Scene]:
+                 objects_file: str | None = None, exec_cfg: GraspExecConfig | None = None,
+                 cache_dir: str | None = None) -> tuple[World, Scene]:
     """Sample the scene of ``task`` ("mug-pour", "knife-cut", "scissors-cut") for ``seed``.
 
     objects_file: YAML user-object spec; its objects of the task's category become the targets,
     the others join the clutter. world_cfg.seed None (the default) takes ``seed``; exec_cfg: the grasp
-    execution the solvability check plans for (GraspExecConfig defaults when None). Returns the
-    world (camera at the initial top-down view) and the
-    Scene; the caller owns the world (close it). Raises ConfigError for an unknown task and
-    RuntimeError when no valid scene is found in ``max_attempts`` draws.
+    execution the solvability check plans for (GraspExecConfig defaults when None); cache_dir: a
+    :class:`~atap.sim.scene_cache.SceneCache` directory (None: no cache; the result is the same).
+    The accepted draw is built afresh after its check, so its physics carries no trial history.
+    Returns the world (camera at the initial top-down view) and the Scene; the caller owns the world
+    (close it). Raises ConfigError for an unknown task and RuntimeError when no valid scene is found
+    in ``max_attempts`` draws.
     """
     if task not in TASKS:
         raise ConfigError(f"unknown task {task!r}; known tasks: {sorted(TASKS)}")
@@ -469,14 +446,34 @@ def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, sce
 
         user_objects = load_user_objects(objects_file)
     mode = _draw_mode(TASKS[task], seed, cfg)
+    if cache_dir:
+        cache = SceneCache(cache_dir)
+        key = scene_key(task, seed, {"world": world_cfg.to_dict(), "scene": cfg.to_dict(),
+                                     "exec": exec_cfg.to_dict()}, objects_file)
+        with cache.locked(task, seed, key):
+            known = cache.load(task, seed, key)
+            if known is None:
+                known = _accepted_draw(TASKS[task], seed, mode, world_cfg, cfg, user_objects, exec_cfg)
+                cache.store(task, seed, key, known["attempt"], known["rejected"], known["gt_grasp"])
+    else:
+        known = _accepted_draw(TASKS[task], seed, mode, world_cfg, cfg, user_objects, exec_cfg)
+    world, scene = _try_scene(TASKS[task], seed, known["attempt"], mode, world_cfg, cfg, user_objects, exec_cfg,
+                              known)
+    scene.rejected = dict(known["rejected"])
+    return world, scene
+
+
+def _accepted_draw(task: TaskDef, seed: int, mode: str, world_cfg: WorldConfig, cfg: SceneConfig,
+                   user_objects: list[ObjectModel], exec_cfg: GraspExecConfig) -> dict:
+    """{"attempt", "rejected", "gt_grasp"} of the first draw that passes every check."""
     rejected: dict[str, int] = {}
     for attempt in range(cfg.max_attempts):
         try:
-            world, scene = _try_scene(TASKS[task], seed, attempt, mode, world_cfg, cfg, user_objects, exec_cfg)
+            world, scene = _try_scene(task, seed, attempt, mode, world_cfg, cfg, user_objects, exec_cfg)
         except SceneRejected as e:
             rejected[str(e)] = rejected.get(str(e), 0) + 1
             continue
-        scene.rejected = rejected
-        return world, scene
-    raise RuntimeError(f"no valid {task} scene for seed {seed} ({mode} mode) in {cfg.max_attempts} attempts; "
-                       f"rejections: {rejected}")
+        world.close()
+        return {"attempt": attempt, "rejected": rejected, "gt_grasp": scene.gt_grasp}
+    raise RuntimeError(f"no valid {task.task_id} scene for seed {seed} ({mode} mode) in {cfg.max_attempts} "
+                       f"attempts; rejections: {rejected}")
