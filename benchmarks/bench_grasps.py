@@ -1,9 +1,11 @@
-"""Benchmark: antipodal grasp generation time and candidate counts on synthetic clouds.
+"""Benchmark: grasp generation time and candidate counts on synthetic clouds.
 
 Run: .venv/bin/python benchmarks/bench_grasps.py [--repeats 5]
 Prints, per cloud (~5k-point mug = thick cylinder shell + handle torus; ~5k-point 5x3x10 cm box;
-both with and without a table + neighbour scene cloud), the median wall time of
-``AntipodalGraspGenerator.generate`` and its per-stage counts. Figures, not asserts.
+both with and without a table + neighbour scene cloud), the median wall and CPU time of
+``AntipodalGraspGenerator.generate`` and of the benchmark default ``SingleViewGraspGenerator``
+(with its cross-section and collision stage times; its seen-free test off, as the clouds come
+without camera frames), and their per-stage counts. Figures, not asserts.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from atap.grasping import AntipodalConfig, AntipodalGraspGenerator, rank_grasps
+from atap.grasping.config import SingleViewConfig
+from atap.grasping.single_view import SingleViewGraspGenerator
 
 
 def _clouds():
@@ -55,6 +59,20 @@ def main() -> None:
         print(f"{name:<16}{len(P):>7}{0 if S is None else len(S):>7}{statistics.median(times):>10.3f}"
               f"{min(times):>8.3f}{info['n_grasps']:>8}{info['n_pairs']:>7}{info['n_poses_tested']:>7}"
               f"{info['t_normals_s']:>8.3f}{info['t_pairs_s']:>8.3f}{info['t_collision_s']:>8.3f}")
+    sv = SingleViewGraspGenerator(SingleViewConfig(max_unknown=1.0))   # synthetic clouds have no camera frames
+    print("\n# single-view generator (max_unknown=1: the clouds come without the frames of the seen-free test)")
+    print(f"{'single-view':<16}{'points':>7}{'scene':>7}{'median_s':>10}{'cpu_s':>8}{'grasps':>8}{'tested':>8}"
+          f"{'t_sect':>8}{'t_coll':>8}")
+    for name, P, S in [("mug", mug, None), ("mug+scene", mug, scene), ("box", box, None), ("box+scene", box, scene)]:
+        times, cpu, info = [], [], {}
+        for r in range(args.repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            out, info = sv.generate_with_info(P, S, np.random.default_rng(r))
+            times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+        print(f"{name:<16}{len(P):>7}{0 if S is None else len(S):>7}{statistics.median(times):>10.3f}"
+              f"{statistics.median(cpu):>8.3f}{info.get('n_grasps', 0):>8}{info.get('n_tested', 0):>8}"
+              f"{info.get('t_section_s', 0.0):>8.3f}{info.get('t_collision_s', 0.0):>8.3f}  {info.get('reason', '')}")
     out = gen.generate(mug, None, np.random.default_rng(0))
     t0 = time.perf_counter()
     ranked = rank_grasps(out, mug[handle])

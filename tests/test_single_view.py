@@ -114,10 +114,10 @@ def test_imagined_points_are_not_seeds_and_cost_score():
 
 
 def test_cross_section_runs_and_narrowest_share():
-    y = np.array([[-0.004, -0.002, 0.0, 0.002, 0.004, 0.02, 0.022]])
+    y = np.array([[-0.004, -0.002, 0.0, 0.002, 0.004, 0.02, 0.022]]).T          # (M, G = 1)
     lo, hi, ok = cross_section_runs(y, np.ones_like(y, bool), 0.002, 0.006, 0.05)
     assert ok[0] and lo[0] == pytest.approx(-0.004) and hi[0] == pytest.approx(0.006)
-    lo, hi, ok = cross_section_runs(np.array([[0.01, 0.02]]), np.ones((1, 2), bool), 0.002, 0.006, 0.05)
+    lo, hi, ok = cross_section_runs(np.array([[0.01], [0.02]]), np.ones((2, 1), bool), 0.002, 0.006, 0.05)
     assert not ok[0]                                               # the seed's own bin is empty
     q = narrowest_share(np.array([0.01, 0.02, 0.03]), np.array([0, 0, 1]), np.array([0, 0, 0]))
     assert q.tolist() == [1.0, 0.5, 1.0]

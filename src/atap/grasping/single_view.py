@@ -105,13 +105,14 @@ def cross_section_runs(y: np.ndarray, in_slab: np.ndarray, bin_size: float, gap:
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Occupied run around y = 0 along the closing axis, per grasp.
 
-    y: (G, M) closing-axis coordinates; in_slab: (G, M) bool. Returns (lo, hi) (G,) run bounds (m) and
-    ok (G,) (bin 0 occupied and the run ends inside ±half_range).
+    y: (M, G) closing-axis coordinates of M points in G grasp frames (point-major, as
+    :func:`grasp_coordinates` gives them); in_slab: (M, G) bool. Returns (lo, hi) (G,) run bounds (m)
+    and ok (G,) (bin 0 occupied and the run ends inside ±half_range).
     """
     nb = int(np.ceil(half_range / bin_size))
-    gi, mi = np.nonzero(in_slab)
-    idx = np.clip(np.floor(y[gi, mi] / bin_size).astype(np.int64) + nb, 0, 2 * nb - 1)
-    occ = np.zeros((y.shape[0], 2 * nb), bool)
+    mi, gi = np.nonzero(in_slab)
+    idx = np.clip(np.floor(y[mi, gi] / bin_size).astype(np.int64) + nb, 0, 2 * nb - 1)
+    occ = np.zeros((y.shape[1], 2 * nb), bool)
     occ[gi, idx] = True
     occ[:, nb - 1] |= occ[:, nb]                       # the seed sits on the boundary of bins nb-1 / nb
     occ[:, nb] |= occ[:, nb - 1]
@@ -139,11 +140,11 @@ def cross_section_runs(y: np.ndarray, in_slab: np.ndarray, bin_size: float, gap:
     return lo, hi, ok
 
 
-def grasp_coordinates(points: np.ndarray, R: np.ndarray, o_loc: np.ndarray) -> np.ndarray:
-    """(G, N, 3) coordinates of points (N, 3) in G grasp frames: points @ R[g] - o_loc[g], with R (G, 3, 3)
-    the frames' axes as columns and o_loc (G, 3) their origins in those axes (one GEMM for all frames)."""
-    flat = points @ R.transpose(1, 0, 2).reshape(3, -1)                            # (N, G * 3)
-    return flat.reshape(len(points), len(R), 3).transpose(1, 0, 2) - o_loc[:, None, :]
+def grasp_coordinates(points: np.ndarray, R: np.ndarray, o_loc: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Coordinates (x, y, z) of points (N, 3) in G grasp frames, each (N, G) and contiguous
+    (point-major, so the box tests run on contiguous memory): points @ R[g] - o_loc[g], with R (G, 3, 3)
+    the frames' axes as columns and o_loc (G, 3) their origins in those axes (one GEMM per axis)."""
+    return tuple(points @ R[:, :, k].T - o_loc[:, k] for k in range(3))
 
 
 def narrowest_share(section: np.ndarray, approach_group: np.ndarray, depth_group: np.ndarray) -> np.ndarray:
@@ -306,6 +307,7 @@ class SingleViewGraspGenerator:
         """Cross-section, collision, table and free-space tests for all candidates; None when none survives."""
         cfg, hand = self.config, self.hand
         G, M = len(a), len(C)
+        t0 = time.perf_counter()
         fw, L, tip, th = hand.finger_width / 2, hand.finger_length, hand.tip_extension, hand.finger_thickness
         pad = cfg.collision_padding
         half = cfg.max_opening / 2 + cfg.bin_size
@@ -319,8 +321,7 @@ class SingleViewGraspGenerator:
         step = max(1, cfg.chunk_elements // max(nt, 1))
         for s0 in range(0, G, step):
             g = np.arange(s0, min(G, s0 + step))
-            loc = grasp_coordinates(Pt, R[g], o_loc[g])                            # (g, nt, 3)
-            x, y, z = loc[..., 0], loc[..., 1], loc[..., 2]
+            x, y, z = grasp_coordinates(Pt, R[g], o_loc[g])                        # (nt, g) each
             slab = (np.abs(x) <= fw) & (z >= -L) & (z <= tip)
             lo, hi, ok = cross_section_runs(y, slab, cfg.bin_size, cfg.gap, half)
             sec = hi - lo
@@ -328,6 +329,7 @@ class SingleViewGraspGenerator:
             wide = ok & (sec + cfg.width_margin > cfg.max_opening)
             stats["too_wide"] += int(wide.sum())
             sec_ok[g], sec_lo[g], sec_hi[g] = ok & ~wide & (sec >= cfg.min_section), lo, hi
+        info["t_section_s"] = time.perf_counter() - t0
         # q_narrow from the part's geometry: every cut with a section, before any collision test
         live = np.flatnonzero(sec_ok)
         q_narrow = np.zeros(G)
@@ -343,29 +345,28 @@ class SingleViewGraspGenerator:
         step = max(1, cfg.chunk_elements // max(M, 1))
         for s0 in range(0, len(live), step):
             g = live[s0:s0 + step]
-            loc = grasp_coordinates(C, R[g], o_loc[g])                             # (g, M, 3)
-            x, y, z = loc[..., 0], loc[..., 1], loc[..., 2]
+            x, y, z = grasp_coordinates(C, R[g], o_loc[g])                         # (M, g) each
             lo, hi = sec_lo[g], sec_hi[g]
             yc = 0.5 * (lo + hi)
             w = hi - lo + cfg.width_margin
-            ay = np.abs(y - yc[:, None])
-            hw = (w / 2)[:, None]
+            ay = np.abs(y - yc)
+            hw = w / 2
             ax = np.abs(x)
             finger = ((ax <= fw + pad) & (z >= -L - pad) & (z <= tip + pad) & (ay >= hw - pad) & (ay <= hw + th + pad))
             palm = ((ax <= hand.palm_extent[0] / 2 + pad) & (ay <= hand.palm_extent[1] / 2 + pad)
                     & (z <= -L + pad) & (z >= -L - hand.palm_extent[2] - cfg.approach_clearance - pad))
-            ok = ~(finger | palm).any(axis=1)
+            ok = ~(finger | palm).any(axis=0)
             stats["collision"] += int((~ok).sum())
-            inrun = ((ax <= fw) & (z >= -L) & (z <= tip) & (y >= lo[:, None] - 1e-6) & (y <= hi[:, None] + 1e-6))
-            inrun[:, nt:] = False
-            nsup = inrun.sum(axis=1)
-            yl = np.where(inrun, y, np.inf).argmin(axis=1)
-            yh = np.where(inrun, y, -np.inf).argmax(axis=1)
+            inrun = ((ax <= fw) & (z >= -L) & (z <= tip) & (y >= lo - 1e-6) & (y <= hi + 1e-6))
+            inrun[nt:] = False
+            nsup = inrun.sum(axis=0)
+            yl = np.where(inrun, y, np.inf).argmin(axis=0)
+            yh = np.where(inrun, y, -np.inf).argmax(axis=0)
             sel = np.flatnonzero(ok)
             res["g"].append(g[sel]); res["shift"].append(yc[sel]); res["w"].append(w[sel])
             res["nsup"].append(nsup[sel]); res["c1"].append(C[yl[sel]]); res["c2"].append(C[yh[sel]])
             res["imag"].append((yl[sel] >= n_obs).astype(int) + (yh[sel] >= n_obs))
-        info.update({f"n_{k}_rejected": v for k, v in stats.items()})
+        info.update({f"n_{k}_rejected": v for k, v in stats.items()}, t_collision_s=time.perf_counter() - t0)
         gsel = np.concatenate(res["g"]) if res["g"] else np.zeros(0, int)
         if len(gsel) == 0:
             info["reason"] = ("no seed has a cross-section the hand can close on without touching observed points "
