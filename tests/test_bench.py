@@ -75,6 +75,9 @@ def test_plan_validates_and_keys_include_config_hash():
     assert specs[0].key == f"knife-cut/0/atap/{study_hash(ATAPConfig().to_dict(), sim)}"
     assert specs[1].config_hash == study_hash(effective_config("atap-no-active", ATAPConfig()).to_dict(), sim) \
         != specs[0].config_hash
+    cached = plan_episodes(["knife-cut"], [0, 1], ["atap", "atap-no-active"], scene_cache="results/x/scene_cache")
+    assert [s.key for s in cached] == [s.key for s in specs]          # a cached scene is the same scene
+    assert cached[0].scene_cache == os.path.abspath("results/x/scene_cache") and specs[0].scene_cache is None
 
 
 def test_world_configs_are_in_the_row_and_its_hash(tmp_path):
