@@ -21,7 +21,7 @@ from atap.cli import main as cli_main
 from atap.episode.config import ATAPConfig
 from atap.episode.methods import effective_config
 from atap.errors import ConfigError
-from atap.eval.bench import base_row, load_study_config, plan_episodes, run_bench, study_hash
+from atap.eval.bench import base_row, load_study_config, plan_episodes, run_bench, scene_interleaved, study_hash
 from atap.eval.executors import InlineExecutor, run_all
 from atap.eval.results import (RESULTS_FILE, ResultsWriter, dumps_row, read_results, read_runs,
                                strip_nondeterministic)
@@ -113,6 +113,16 @@ def test_baseline_section_override_changes_only_that_baselines_key():
     assert cli_main(["bench", "--tasks", "knife-cut", "--seeds", "0", "--methods", "nope", "--out", "/tmp/x"]) == 2
     assert cli_main(["bench", "--tasks", "knife-cut", "--seeds", "0", "--set", "planner.nope=1", "--out", "/tmp/x"]) == 2
     assert cli_main(["bench", "--split", "test", "--seeds", "0", "--out", "/tmp/x"]) == 2
+
+
+def test_run_order_keeps_the_episodes_in_flight_on_different_scenes():
+    specs = _specs([0, 1, 2], methods=("atap", "atap-no-active", "fixed-view"))
+    order = scene_interleaved(specs, 2)
+    assert sorted(s.key for s in order) == sorted(s.key for s in specs)
+    assert [(s.seed, s.method) for s in order[:6]] == [(0, "atap"), (1, "atap"), (0, "atap-no-active"),
+                                                       (1, "atap-no-active"), (0, "fixed-view"), (1, "fixed-view")]
+    assert [s.seed for s in order[6:]] == [2, 2, 2]
+    assert scene_interleaved(specs, 1) == specs
 
 
 def test_splits_are_disjoint_dev_and_held_out_test_seeds():

@@ -239,6 +239,21 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
     return row
 
 
+def scene_interleaved(specs: list[EpisodeSpec], width: int) -> list[EpisodeSpec]:
+    """The run order: scenes (task, seed) in plan order, ``width`` at a time, each window's episodes
+    method by method, so the ``width`` episodes in flight draw different scenes (with a scene cache,
+    the first episode of a scene draws it and the others wait for it)."""
+    scenes: dict[tuple[str, int], list[EpisodeSpec]] = {}
+    for s in specs:
+        scenes.setdefault((s.task, s.seed), []).append(s)
+    groups, out = list(scenes.values()), []
+    for i in range(0, len(groups), max(1, int(width))):
+        window = groups[i:i + max(1, int(width))]
+        for j in range(max(len(g) for g in window)):
+            out += [g[j] for g in window if j < len(g)]
+    return out
+
+
 def artifact_path(key: str, suffix: str = ".json") -> str:
     """Relative path of an episode's artifact JSON (or, with ``suffix``, of another per-episode file)."""
     return f"{EPISODES_DIR}/{key.replace('/', '__')}{suffix}"
@@ -333,6 +348,7 @@ def run_bench(specs: list[EpisodeSpec], out_dir: str | Path, executor: str = "lo
             if todo:
                 with make_executor(executor, workers, ray_address) as ex:
                     workers = getattr(ex, "cluster_cpus", ex.workers)
+                    todo = scene_interleaved(todo, workers)
                     for spec, row, attempts in run_all(ex, fn, todo, retries, on_lost, key=lambda s: s.key):
                         full = row.pop("_full", None)
                         if artifacts and full is not None:
