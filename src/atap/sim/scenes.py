@@ -20,8 +20,9 @@ pose". Each seed draws one *occlusion mode* (``SceneConfig.mode_weights``, per t
   hides the most of it (moderate to high where the target is far from the image centre, low near it).
 
 Occluders leave the affordance reachable: the scene is rejected unless the solvability check finds
-a grasp the simulated hand can execute. With the default weights, seeds 0–99 give 33–36 % low,
-16–21 % moderate and 45–51 % high o_aff for each task (``atap scene stats --task T --seeds 0-99``).
+a grasp the simulated hand can execute. ``atap scene stats --task T --seeds 0-99`` prints a task's
+low / moderate / high o_aff mix; the slow test ``test_o_aff_distribution_over_seeds_0_99`` requires
+at least 25 % high and 20 % low per task.
 
 The mode is drawn from ``default_rng([seed])`` once per seed; rejected draws are resampled within
 the same mode, so the modes' shares do not depend on which scenes happen to be rejected.
