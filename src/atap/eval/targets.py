@@ -140,8 +140,9 @@ def write_targets(rows: list[dict], out: Path, results_dir) -> list[Path]:
           f"\n{n_met} of {n_measured} measured targets met.\n",
           "## Scene rejections (what the world could not offer)\n",
           "Draws the scene sampler threw away before each accepted scene, by reason, summed over the scenes "
-          "above. `gt_grasp_*`: the GT grasp failed when executed (a scene counts as solvable only when it "
-          "gives GS and FGS, and `gt-grasp` then executes that grasp); `no_affordance_grasp`: no GT grasp "
+          "above. `gt_grasp_*`: no GT grasp gave GS and FGS in its trial executions, named by the first "
+          "failure (a scene counts as solvable only when one does, in every trial of "
+          "`scene.gt_trials`, and `gt-grasp` then executes that grasp); `no_affordance_grasp`: no GT grasp "
           "passed the planner's checks.\n",
           _md_table(["task", "scenes", "rejected draws by reason"],
                     [[t, str(n), ", ".join(f"{k} {v}" for k, v in c.items()) or "none"]
