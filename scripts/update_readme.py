@@ -1,7 +1,6 @@
-"""Rewrite the generated result blocks of README.md and docs/results/history.md from the report files
-``atap report`` wrote.
+"""Rewrite the README's generated result blocks from the report files ``atap report`` wrote.
 
-    .venv/bin/python scripts/update_readme.py          # rewrite both in place
+    .venv/bin/python scripts/update_readme.py          # rewrite README.md in place
     .venv/bin/python scripts/update_readme.py --check  # exit 1 when a block differs from its file
 
 A block is the text between ``<!-- BEGIN generated: PATH -->`` and ``<!-- END generated -->``; it is
@@ -17,7 +16,6 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = ("README.md", "docs/results/history.md")
 BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<path>[^ ]+) -->\n)(?P<body>.*?)(<!-- END generated -->)", re.S)
 
 
@@ -35,21 +33,17 @@ def render(readme: str) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true")
-    ap.add_argument("--readme", action="append", default=None,
-                    help=f"page to rewrite (repeatable; default: {', '.join(PAGES)})")
+    ap.add_argument("--readme", default=str(ROOT / "README.md"))
     a = ap.parse_args()
-    stale = []
-    for page in a.readme or [str(ROOT / p) for p in PAGES]:
-        text = Path(page).read_text()
-        new = render(text)
-        if a.check:
-            stale += [page] if new != text else []
-            continue
-        Path(page).write_text(new)
-        print(f"rewrote {len(BLOCK.findall(text))} generated block(s) in {page}")
-    if stale:
-        print(f"generated blocks are stale in {', '.join(stale)}: run scripts/update_readme.py", file=sys.stderr)
-        return 1
+    text = Path(a.readme).read_text()
+    new = render(text)
+    if a.check:
+        if new != text:
+            print("README generated blocks are stale: run scripts/update_readme.py", file=sys.stderr)
+            return 1
+        return 0
+    Path(a.readme).write_text(new)
+    print(f"rewrote {len(BLOCK.findall(text))} generated block(s) in {a.readme}")
     return 0
 
 

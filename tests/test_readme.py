@@ -1,12 +1,9 @@
-"""Every generated result block in the README and docs/results/history.md equals the report file it names
-(scripts/update_readme.py)."""
+"""Every generated result block in the README equals the report file it names (scripts/update_readme.py)."""
 
 from __future__ import annotations
 
 import importlib.util
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -18,14 +15,12 @@ def _tool():
     return mod
 
 
-@pytest.mark.parametrize("page", ["README.md", "docs/results/history.md"])
-def test_readme_blocks_match_the_report_files(page):
+def test_readme_blocks_match_the_report_files():
     tool = _tool()
-    assert page in tool.PAGES
-    text = (ROOT / page).read_text()
+    text = (ROOT / "README.md").read_text()
     blocks = tool.BLOCK.findall(text)
-    assert blocks, f"{page} has no generated result block"
-    assert tool.render(text) == text, f"{page} result blocks are stale: run scripts/update_readme.py"
+    assert blocks, "the README has no generated result block"
+    assert tool.render(text) == text, "README result blocks are stale: run scripts/update_readme.py"
 
 
 def test_a_changed_figure_is_detected(tmp_path):
