@@ -13,8 +13,8 @@ from atap.geometry.camera import backproject
 from atap.geometry.transforms import apply
 from atap.grasping.config import SingleViewConfig
 from atap.grasping.ranking import rank_grasps
-from atap.grasping.single_view import (SingleViewGraspGenerator, cross_section_runs, narrowest_share, orientation_set,
-                                      principal_axes)
+from atap.grasping.single_view import (SingleViewGraspGenerator, contact_alignment, cross_section_runs,
+                                      narrowest_share, orientation_set, principal_axes)
 
 
 def _view(mesh: trimesh.Trimesh, T_base_cam: np.ndarray):
@@ -123,6 +123,37 @@ def test_cross_section_runs_and_narrowest_share():
     assert q.tolist() == [1.0, 0.5, 1.0]
 
 
+def test_contact_alignment_scores_the_worse_contact_face():
+    # a 2 cm section: side walls at y = ±0.01 (normals ±y) and a top face between them (normal +z)
+    y = np.array([-0.01, -0.009, 0.0, 0.009, 0.01])[:, None].repeat(3, axis=1)          # (N, G = 3)
+    n = np.array([[0, -1, 0], [0, -1, 0], [0, 0, 1], [0, 1, 0], [0, 1, 0]], np.float32)
+    c60 = np.cos(np.deg2rad(60))
+    b = np.array([[0, 1, 0], [0, c60, np.sin(np.deg2rad(60))], [0, 1, 0]], float)
+    inrun = np.ones_like(y, bool)
+    inrun[3:, 2] = False                     # grasp 2 saw only the left wall: its right end is the top face
+    lo, hi = np.full(3, -0.01), np.array([0.01, 0.01, 0.0])
+    q = contact_alignment(y, inrun, lo, hi, n, b, band=0.004)
+    assert q[0] == pytest.approx(1.0) and q[1] == pytest.approx(c60, abs=1e-6)
+    assert q[2] == pytest.approx(0.0)        # a top face at an end is no contact wall
+
+
+def test_box_handle_seen_on_both_walls_closes_square_to_them():
+    box = trimesh.creation.box([0.10, 0.015, 0.015])
+    box.apply_translation([0.45, 0.0, 0.0075])
+    views = [_view(box, orbit_pose(np.array([0.45, 0.0, 0.0]), az, np.deg2rad(45), 0.35))
+             for az in (np.pi / 2, -np.pi / 2)]                    # one view per side wall (±y)
+    p = np.concatenate([v[1] for v in views])
+    cams = np.array([v[0].T_base_cam[:3, 3] for v in views])
+    vids = np.concatenate([np.full(len(v[1]), i) for i, v in enumerate(views)])
+    grasps = SingleViewGraspGenerator().generate(p, np.zeros((0, 3)), np.random.default_rng(0), camera_positions=cams,
+                                                 view_ids=vids, frames=[v[0] for v in views])
+    best = grasps[0]
+    assert best.info["q_antipodal"] >= 0.9, "both walls were seen: the best grasp closes on them"
+    assert abs(best.closing_axis[1]) > 0.95, f"closing axis {best.closing_axis} is not square to the walls (y)"
+    oblique = [g for g in grasps if abs(g.closing_axis[1]) < 0.8]
+    assert oblique and max(g.info["q_antipodal"] for g in oblique) < best.info["q_antipodal"]
+
+
 def test_local_azimuth_frame_follows_a_yawed_handle():
     """azimuth_frame="local": the approaches start from the handle's own axis (GPD's local frame), so one
     near-horizontal approach runs along a handle yawed 30°, which the world frame misses; the
@@ -160,7 +191,7 @@ def test_too_few_points_and_bad_config():
     with pytest.raises(PerceptionError, match="single-view grasping needs"):
         gen.generate(np.zeros((5, 3)), None, np.random.default_rng(0))
     with pytest.raises(ConfigError, match="quality_weights"):
-        SingleViewConfig(quality_weights=(1.0, 1.0, 0.0, 0.0))
+        SingleViewConfig(quality_weights=(1.0, 1.0, 0.0, 0.0, 0.0))
     with pytest.raises(ConfigError, match="tilt_deg"):
         SingleViewConfig(tilt_deg=(95.0,))
 

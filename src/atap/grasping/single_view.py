@@ -18,13 +18,16 @@ anchored at one observed (or imagined) target point, its *seed* p with outward n
    and above ``max_unknown`` the grasp is rejected. Without frames everything unobserved is unknown.
 
 Quality s ∈ [0, 1] (the paper's s_AG slot):
-    s = w_k·q_known + w_s·q_sup + w_a·q_head + w_n·q_narrow
+    s = w_k·q_known + w_s·q_sup + w_a·q_head + w_n·q_narrow + w_p·q_antipodal
     q_known = share of finger samples seen free; q_sup = min(1, n_closing / support_points_ref);
     minus ``imagined_contact_penalty`` per contact on an imagined (unobserved) point;
     q_head = |a · n| (head-on approach); q_narrow = the narrowest section over the closing angles of the
     grasp's (seed, approach, depth) / its own section (1 across the part, < 1 for oblique cuts), the
     minimum taken over every cut with a section before the collision tests: where only oblique cuts
-    fit between the clutter, they keep their low score.
+    fit between the clutter, they keep their low score; q_antipodal = per contact, the best |n · b| of
+    the observed (or imagined) target points within ``contact_band`` of that end of the section, the
+    worse contact counted (:func:`contact_alignment`: walls square to the closing axis, GPD's friction
+    cone with the normals the views saw; a rim or top face seen at an end scores near 0).
 """
 
 from __future__ import annotations
@@ -145,6 +148,23 @@ def grasp_coordinates(points: np.ndarray, R: np.ndarray, o_loc: np.ndarray) -> t
     (point-major, so the box tests run on contiguous memory): points @ R[g] - o_loc[g], with R (G, 3, 3)
     the frames' axes as columns and o_loc (G, 3) their origins in those axes (one GEMM per axis)."""
     return tuple(points @ R[:, :, k].T - o_loc[:, k] for k in range(3))
+
+
+def contact_alignment(y: np.ndarray, inrun: np.ndarray, lo: np.ndarray, hi: np.ndarray, normals: np.ndarray,
+                      b: np.ndarray, band: float) -> np.ndarray:
+    """(G,) how well each contact face is seen to face the closing axis: per side of the run, the best
+    |n · b| of the target points within ``band`` of that end, the worse side counted.
+
+    y, inrun: (N, G) closing-axis coordinates and in-run mask of the N target points; lo, hi: (G,) run
+    ends; normals: (N, 3) unit (zero: unknown); b: (G, 3) closing axes. 1 for two walls square to the
+    closing axis (antipodal, GPD's friction-cone test with the normals the views saw), near 0 where
+    an end was seen only as a rim or a top face.
+    """
+    align = np.abs(normals @ b.T.astype(normals.dtype))                          # (N, G)
+    left = inrun & (y <= lo + band)
+    right = inrun & (y >= hi - band)
+    return np.minimum(np.where(left, align, 0).max(axis=0, initial=0.0),
+                      np.where(right, align, 0).max(axis=0, initial=0.0)).astype(float)
 
 
 def narrowest_share(section: np.ndarray, approach_group: np.ndarray, depth_group: np.ndarray) -> np.ndarray:
@@ -279,7 +299,8 @@ class SingleViewGraspGenerator:
         info["n_collision_points"] = int(len(C))
         nt = len(P)
         t1 = time.perf_counter()
-        out = self._evaluate(C, nt, origin0, a, b, hd, seed_of, frames, info, D, n_obs, cand)
+        out = self._evaluate(C, nt, origin0, a, b, hd, seed_of, frames, info, D, n_obs, cand,
+                             normals.astype(np.float32))
         info["t_evaluate_s"] = time.perf_counter() - t1
         if out is None:
             info["t_total_s"] = time.perf_counter() - t0
@@ -303,7 +324,7 @@ class SingleViewGraspGenerator:
         info["t_total_s"] = time.perf_counter() - t0
         return grasps, info
 
-    def _evaluate(self, C, nt, origin0, a, b, head, seed_of, frames, info, n_depths, n_obs, cand):
+    def _evaluate(self, C, nt, origin0, a, b, head, seed_of, frames, info, n_depths, n_obs, cand, normals):
         """Cross-section, collision, table and free-space tests for all candidates; None when none survives."""
         cfg, hand = self.config, self.hand
         G, M = len(a), len(C)
@@ -313,7 +334,7 @@ class SingleViewGraspGenerator:
         half = cfg.max_opening / 2 + cfg.bin_size
         R = np.stack([np.cross(b, a), b, a], axis=2).astype(np.float32)            # (G, 3, 3): columns x, y, z
         o_loc = np.einsum("gk,gkj->gj", origin0.astype(np.float32), R)              # origin in grasp axes
-        res = {k: [] for k in ("g", "shift", "w", "nsup", "c1", "c2", "imag")}
+        res = {k: [] for k in ("g", "shift", "w", "nsup", "c1", "c2", "imag", "anti")}
         stats = dict(no_section=0, too_wide=0, collision=0)
         Pt = C[:nt]
         # stage 1, target points only: the cross-section (batched GEMM for grasp-frame coordinates)
@@ -366,6 +387,8 @@ class SingleViewGraspGenerator:
             res["g"].append(g[sel]); res["shift"].append(yc[sel]); res["w"].append(w[sel])
             res["nsup"].append(nsup[sel]); res["c1"].append(C[yl[sel]]); res["c2"].append(C[yh[sel]])
             res["imag"].append((yl[sel] >= n_obs).astype(int) + (yh[sel] >= n_obs))
+            res["anti"].append(contact_alignment(y[:nt, sel], inrun[:nt, sel], lo[sel], hi[sel], normals, b[g[sel]],
+                                                 cfg.contact_band))
         info.update({f"n_{k}_rejected": v for k, v in stats.items()}, t_collision_s=time.perf_counter() - t0)
         gsel = np.concatenate(res["g"]) if res["g"] else np.zeros(0, int)
         if len(gsel) == 0:
@@ -375,32 +398,33 @@ class SingleViewGraspGenerator:
         shift = np.concatenate(res["shift"]); width = np.concatenate(res["w"])
         nsup = np.concatenate(res["nsup"])
         imag = np.concatenate(res["imag"])
+        anti = np.concatenate(res["anti"])
         contacts = np.stack([np.concatenate(res["c1"]), np.concatenate(res["c2"])], axis=1).astype(float)
         ga, gb = a[gsel], b[gsel]
         origin = origin0[gsel] + shift[:, None] * gb
         T = grasp_frames(origin, gb, ga)
         above = hand_min_height(T, width, hand, cfg.approach_clearance) >= cfg.table_height + cfg.table_margin
         info["n_table_rejected"] = int((~above).sum())
-        T, width, nsup, contacts, gsel, imag = (T[above], width[above], nsup[above], contacts[above], gsel[above],
-                                                imag[above])
+        T, width, nsup, contacts, gsel, imag, anti = (T[above], width[above], nsup[above], contacts[above],
+                                                      gsel[above], imag[above], anti[above])
         if len(gsel) == 0:
             info["reason"] = "every collision-free grasp puts the hand below the table plane"
             return None
         known = self._known_free(T, width, frames)
         info["n_unknown_rejected"] = int((1 - known > cfg.max_unknown).sum())
         keep = 1 - known <= cfg.max_unknown
-        T, width, nsup, contacts, gsel, known, imag = (T[keep], width[keep], nsup[keep], contacts[keep], gsel[keep],
-                                                       known[keep], imag[keep])
+        T, width, nsup, contacts, gsel, known, imag, anti = (T[keep], width[keep], nsup[keep], contacts[keep],
+                                                             gsel[keep], known[keep], imag[keep], anti[keep])
         if len(gsel) == 0:
             info["reason"] = ("every collision-free grasp puts its fingers into unobserved space "
                               f"(> {cfg.max_unknown:.0%} unknown); observe the part's sides")
             return None
-        wk, ws, wa, wn = cfg.quality_weights
+        wk, ws, wa, wn, wp = cfg.quality_weights
         q_sup = np.minimum(1.0, nsup / cfg.support_points_ref)
         q_head = head[gsel]
         q_narrow = q_narrow[gsel]
-        s = wk * known + ws * q_sup + wa * q_head + wn * q_narrow - cfg.imagined_contact_penalty * imag
-        terms = {"q_known": known, "q_support": q_sup, "q_head": q_head, "q_narrow": q_narrow,
+        s = wk * known + ws * q_sup + wa * q_head + wn * q_narrow + wp * anti - cfg.imagined_contact_penalty * imag
+        terms = {"q_known": known, "q_support": q_sup, "q_head": q_head, "q_narrow": q_narrow, "q_antipodal": anti,
                  "n_support": nsup.astype(float), "imagined_contacts": imag.astype(float)}
         return T, width, s, terms, contacts, seed_of[gsel]
 
