@@ -1,7 +1,8 @@
 """Benchmark: which of a method's ranked grasps survive execution, and what tells them apart?
 
 Run: .venv/bin/python benchmarks/bench_grasp_outcomes.py --method atap --tasks knife-cut --seeds 0-9 \
-        --top 8 --out results/grasp_outcomes.jsonl
+        --top 6 --out results/grasp_outcomes.jsonl [--set single_view.quality_weights=[...]]
+     .venv/bin/python benchmarks/bench_grasp_outcomes.py --summarise results/grasp_outcomes.jsonl
 
 For each scene the method's closed loop runs to its grasp decision (nothing executed). Then the grasp
 stage is re-run on the final perception state (``Session.grasp_candidates``), the first ``--top``
@@ -25,12 +26,11 @@ import numpy as np
 import trimesh
 
 from atap.cli import _seeds
-from atap.episode.config import ATAPConfig
+from atap.eval.bench import load_study_config
 from atap.episode.sim_episode import run_session_in_world
 from atap.grasping.ranking import rank_grasps_with_info
 from atap.sim.grasp_exec import execute_grasp
 from atap.sim.scenes import sample_scene
-from atap.sim.sim_config import SimConfig
 
 FEATURES = ("rank", "width", "section_gt", "overlap_gt", "offset_gt", "tilt_deg", "closing_z", "q_known", "q_support",
             "q_head", "q_narrow", "n_support", "depth_gt", "cone_gt_deg", "q_antipodal")
@@ -65,10 +65,8 @@ def gt_pose_diagnostics(world, target_id: int, T: np.ndarray, width: float, cont
     return out
 
 
-def scene_rows(task: str, seed: int, method: str, top: int, cache_dir: str | None) -> list[dict]:
-    """One row per executed top candidate of the scene."""
-    sim = SimConfig()
-    config = ATAPConfig()
+def scene_rows(task: str, seed: int, method: str, top: int, cache_dir: str | None, config, sim) -> list[dict]:
+    """One row per executed top candidate of the scene (config: ATAPConfig, sim: SimConfig)."""
     world, scene = sample_scene(task, seed, sim.world, sim.scene, None, sim.execution, cache_dir=cache_dir)
     try:
         session, decision, poses = run_session_in_world(world, scene, method, config)
@@ -100,12 +98,14 @@ def print_terciles(rows: list[dict]) -> None:
     for r in rows:
         by_task[r["task"]].append(r)
     for task, rs in sorted(by_task.items()):
-        print(f"\n{task}: {len(rs)} executions, FGS {np.mean([r['fgs'] for r in rs]):.2f}")
+        first = [r["fgs"] for r in rs if r["rank"] == 0]
+        print(f"\n{task}: {len(rs)} executions, FGS {np.mean([r['fgs'] for r in rs]):.2f}; the first ranked grasp "
+              f"FGS in {sum(first)} of {len(first)} scenes")
         for f in FEATURES:
             v = np.array([r.get(f, np.nan) for r in rs], float)
             ok = np.array([r["fgs"] for r in rs])
             m = np.isfinite(v)
-            if m.sum() < 6:
+            if m.sum() < 6 or len(np.unique(v[m])) < 3:      # too few or discrete values: no terciles
                 continue
             q = np.quantile(v[m], [1 / 3, 2 / 3])
             bins = np.digitize(v[m], q)
@@ -122,16 +122,19 @@ def main() -> None:
     ap.add_argument("--seeds", type=_seeds, default=_seeds("0-9"))
     ap.add_argument("--top", type=int, default=8)
     ap.add_argument("--scene-cache", default=None, metavar="DIR")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="config override, as for atap bench (repeatable)")
     ap.add_argument("--out", default=None, help="append the rows to this JSONL file")
     ap.add_argument("--summarise", default=None, metavar="JSONL", help="only print the terciles of these rows")
     a = ap.parse_args()
     if a.summarise:
         print_terciles([json.loads(line) for line in open(a.summarise)])
         return
+    config, sim = load_study_config(None, a.set)
     rows = []
     for task in a.tasks.split(","):
         for seed in a.seeds:
-            rs = scene_rows(task, seed, a.method, a.top, a.scene_cache)
+            rs = scene_rows(task, seed, a.method, a.top, a.scene_cache, config, sim)
             rows += rs
             print(f"{task} {seed}: " + " ".join(f"{r['reason'][:4]}" for r in rs), flush=True)
             if a.out:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 import pytest
 
 from atap.errors import ConfigError, InvalidObservationError, PerceptionError
@@ -83,15 +84,17 @@ def make_table_cloud(half: float = 0.25, step: float = 0.005) -> np.ndarray:
 
 
 def _hand_corners_base(c: GraspCandidate) -> np.ndarray:
-    """(24, 3) base-frame corners of the finger and palm boxes, built here from PANDA_HAND's numbers
+    """(40, 3) base-frame corners of the finger, finger-base and palm boxes, built here from PANDA_HAND's numbers
     (independent of atap.grasping.gripper's box code)."""
     h, w = PANDA_HAND, c.width
-    L, tip, th = h.finger_length, h.tip_extension, h.finger_thickness
+    L, tip, th, tb = h.finger_length, h.tip_extension, h.finger_thickness, h.finger_base_thickness
+    zb = -L + h.finger_base_length
     px, py, pz = h.palm_extent
     clear = AntipodalConfig().approach_clearance
-    boxes = [((-h.finger_width / 2, w / 2, -L), (h.finger_width / 2, w / 2 + th, tip)),
-             ((-h.finger_width / 2, -w / 2 - th, -L), (h.finger_width / 2, -w / 2, tip)),
-             ((-px / 2, -py / 2, -L - pz - clear), (px / 2, py / 2, -L))]
+    fx = h.finger_width / 2
+    boxes = [((-fx, w / 2, -L), (fx, w / 2 + th, tip)), ((-fx, -w / 2 - th, -L), (fx, -w / 2, tip)),
+             ((-fx, w / 2, -L), (fx, w / 2 + tb, zb)), ((-fx, -w / 2 - tb, -L), (fx, -w / 2, zb)),
+             ((-px / 2, -py / 2, -h.palm_start - pz - clear), (px / 2, py / 2, -h.palm_start))]
     pts = [[(lo[0], hi[0])[i], (lo[1], hi[1])[j], (lo[2], hi[2])[k]]
            for lo, hi in boxes for i in (0, 1) for j in (0, 1) for k in (0, 1)]
     pts = np.asarray(pts)
@@ -233,6 +236,31 @@ def test_points_in_gripper_boxes():
     mb = points_in_gripper(local + T[:3, 3], np.stack([T, T]), np.array([w, 0.08]))
     assert mb["collision"].shape == (2, 6)
     assert not mb["collision"][1, 1]  # with an 8 cm opening that point is between the fingers
+
+
+def test_hand_model_covers_the_urdf_collision_meshes():
+    """Every vertex of the PyBullet Panda's hand and finger collision hulls, placed by the URDF joints at
+    a 4 cm opening, lies in the box model (fingers, finger bases, palm) or between the fingers."""
+    import os
+
+    import pybullet_data
+
+    from atap.robot import T_HAND_GRASP
+
+    root = os.path.join(pybullet_data.getDataPath(), "franka_panda", "meshes", "collision")
+    w, z_hand = 0.04, -T_HAND_GRASP[2, 3]                  # grasp frame z = hand frame z - 0.1034
+    hand = trimesh.load(os.path.join(root, "hand.obj"), force="mesh").vertices + [0.0, 0.0, z_hand]
+    finger = trimesh.load(os.path.join(root, "finger.obj"), force="mesh").vertices + [0.0, w / 2, 0.0584 + z_hand]
+    pts = np.concatenate([hand, finger, finger * [1.0, -1.0, 1.0]])    # the right finger is the left one mirrored
+    nudge = -1e-4 * np.sign(pts)                        # vertices on a box face count as inside
+    nudge[len(hand):, 1] *= -3                         # the fingers' inner faces (0.1 mm proud): into the finger
+    m = points_in_gripper(pts + nudge, np.eye(4), w)
+    inside = m["collision"] | m["closing"]
+    assert inside.all(), f"{(~inside).sum()} hull vertices outside the model, e.g. {pts[~inside][:3]}"
+    assert m["palm"][:len(hand)].all()
+    below_palm = np.arange(len(pts)) >= len(hand)
+    below_palm &= pts[:, 2] > -PANDA_HAND.palm_start + 1e-4
+    assert m["fingers"][below_palm].all()              # in front of the hand body, the finger boxes hold them
 
 
 def test_deterministic_given_rng():

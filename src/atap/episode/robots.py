@@ -160,7 +160,7 @@ class PerceivedSceneChecker:
         if len(points) == 0:
             return False
         loc = (points - T_base_grasp[:3, 3]) @ T_base_grasp[:3, :3]
-        back = PANDA_HAND.finger_length + PANDA_HAND.palm_extent[2]
+        back = PANDA_HAND.palm_start + PANDA_HAND.palm_extent[2]
         wx, wy, wz = self.wrist_extent
         return bool(np.any((np.abs(loc[:, 0]) <= wx / 2) & (np.abs(loc[:, 1]) <= wy / 2) & (loc[:, 2] <= -back)
                            & (loc[:, 2] >= -back - approach_clearance - wz)))

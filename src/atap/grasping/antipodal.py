@@ -39,7 +39,7 @@ from scipy.spatial import cKDTree
 from atap.errors import ConfigError, PerceptionError
 from atap.geometry.sampling import voxel_downsample
 from atap.grasping.config import AntipodalConfig
-from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_min_height
+from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_collision, hand_min_height
 from atap.grasping.points import as_points, unit
 from atap.grasping.types import GraspCandidate
 
@@ -247,7 +247,7 @@ class AntipodalGraspGenerator:
 
     def _hand_test(self, ay: np.ndarray, u: np.ndarray, v: np.ndarray, ca: float, sa: float, depth: float,
                    width: np.ndarray, n_target: int) -> tuple[np.ndarray, np.ndarray]:
-        """Lean, equivalent form of :func:`points_in_gripper` in pair coordinates.
+        """:func:`points_in_gripper` in pair coordinates (the boxes of :func:`hand_collision`).
 
         ay, u, v: (G, M) |y|, z0- and (y × z0)-coordinates of the collision points relative to each
         pair's midpoint; (ca, sa) = (cos θ, sin θ) of the approach rotation; width (G,).
@@ -259,10 +259,7 @@ class AntipodalGraspGenerator:
         z = ca * u + sa * v + depth
         hw = (width / 2.0).astype(np.float32)[:, None]
         L, tip = g.finger_length, g.tip_extension
-        finger = ((x <= g.finger_width / 2 + pad) & (z >= -L - pad) & (z <= tip + pad)
-                  & (ay >= hw - pad) & (ay <= hw + g.finger_thickness + pad))
-        palm = ((x <= g.palm_extent[0] / 2 + pad) & (ay <= g.palm_extent[1] / 2 + pad) & (z <= -L + pad)
-                & (z >= -L - g.palm_extent[2] - cfg.approach_clearance - pad))
+        finger, palm = hand_collision(x, ay, z, hw, g, pad, cfg.approach_clearance)
         free = ~(finger | palm).any(axis=1)
         xt, zt, ayt = x[:, :n_target], z[:, :n_target], ay[:, :n_target]
         closing = (xt <= g.finger_width / 2) & (ayt < hw) & (zt >= -L) & (zt <= tip)

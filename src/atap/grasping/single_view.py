@@ -43,7 +43,7 @@ from atap.geometry.camera import depth_residual
 from atap.geometry.sampling import voxel_downsample
 from atap.grasping.antipodal import estimate_normals, grasp_frames
 from atap.grasping.config import SingleViewConfig
-from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_min_height
+from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_collision, hand_min_height
 from atap.grasping.points import as_points, unit
 from atap.grasping.types import GraspCandidate
 
@@ -329,7 +329,7 @@ class SingleViewGraspGenerator:
         cfg, hand = self.config, self.hand
         G, M = len(a), len(C)
         t0 = time.perf_counter()
-        fw, L, tip, th = hand.finger_width / 2, hand.finger_length, hand.tip_extension, hand.finger_thickness
+        fw, L, tip = hand.finger_width / 2, hand.finger_length, hand.tip_extension
         pad = cfg.collision_padding
         half = cfg.max_opening / 2 + cfg.bin_size
         R = np.stack([np.cross(b, a), b, a], axis=2).astype(np.float32)            # (G, 3, 3): columns x, y, z
@@ -370,13 +370,9 @@ class SingleViewGraspGenerator:
             lo, hi = sec_lo[g], sec_hi[g]
             yc = 0.5 * (lo + hi)
             w = hi - lo + cfg.width_margin
-            ay = np.abs(y - yc)
-            hw = w / 2
-            ax = np.abs(x)
-            finger = ((ax <= fw + pad) & (z >= -L - pad) & (z <= tip + pad) & (ay >= hw - pad) & (ay <= hw + th + pad))
-            palm = ((ax <= hand.palm_extent[0] / 2 + pad) & (ay <= hand.palm_extent[1] / 2 + pad)
-                    & (z <= -L + pad) & (z >= -L - hand.palm_extent[2] - cfg.approach_clearance - pad))
+            finger, palm = hand_collision(x, y - yc, z, w / 2, hand, pad, cfg.approach_clearance)
             ok = ~(finger | palm).any(axis=0)
+            ax = np.abs(x)
             stats["collision"] += int((~ok).sum())
             inrun = ((ax <= fw) & (z >= -L) & (z <= tip) & (y >= lo - 1e-6) & (y <= hi + 1e-6))
             inrun[nt:] = False
