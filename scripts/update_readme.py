@@ -5,7 +5,8 @@
 
 A block is the text between ``<!-- BEGIN generated: PATH -->`` and ``<!-- END generated -->``; it is
 replaced by the file at PATH (relative to the repository root) without its "# " title line, so no
-figure in those blocks is typed by hand. ``tests/test_readme.py`` runs the check.
+figure in those blocks is typed by hand. ``PATH#main`` keeps only the file's text before its first
+"## " section (a table without the paper's table appended to it). ``tests/test_readme.py`` runs the check.
 """
 
 from __future__ import annotations
@@ -20,8 +21,13 @@ BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<path>[^ ]+) -->\n)(?P<body>.*?)(
 
 
 def generated(path: str) -> str:
-    """The block body for report file ``path``: its text without "# " title lines, ending in a newline."""
+    """The block body for report file ``path`` (``path#main``: up to its first "## " section): its text
+    without "# " title lines, ending in a newline."""
+    path, _, part = path.partition("#")
     lines = (ROOT / path).read_text().splitlines()
+    if part == "main":
+        cut = [i for i, line in enumerate(lines) if line.startswith("## ")]
+        lines = lines[:cut[0]] if cut else lines
     return "\n".join(line for line in lines if not line.startswith("# ")).strip() + "\n"
 
 

@@ -29,3 +29,11 @@ def test_a_changed_figure_is_detected(tmp_path):
     m = next(b for b in tool.BLOCK.finditer(text) if "|" in b.group("body"))   # a table block
     tampered = text[:m.start("body")] + m.group("body").replace("|", "| 99.9 |", 1) + text[m.end("body"):]
     assert tool.render(tampered) != tampered
+
+
+def test_main_part_stops_before_the_first_section(tmp_path, monkeypatch):
+    tool = _tool()
+    (tmp_path / "t.md").write_text("# Title\n\nrows\n\n| a |\n\n## The paper's Table I\n\n| paper |\n")
+    monkeypatch.setattr(tool, "ROOT", tmp_path)
+    assert tool.generated("t.md#main") == "rows\n\n| a |\n"
+    assert "| paper |" in tool.generated("t.md")
