@@ -93,7 +93,7 @@ def scene_rows(task: str, seed: int, method: str, top: int, cache_dir: str | Non
 
 
 def print_terciles(rows: list[dict]) -> None:
-    """FGS rate per tercile of every feature, per task."""
+    """FGS rate per tercile of every feature (below the 1/3 quantile, between, at or above the 2/3), per task."""
     by_task = defaultdict(list)
     for r in rows:
         by_task[r["task"]].append(r)
@@ -109,9 +109,9 @@ def print_terciles(rows: list[dict]) -> None:
                 continue
             q = np.quantile(v[m], [1 / 3, 2 / 3])
             bins = np.digitize(v[m], q)
-            cells = [f"≤{q[0]:.4g}: {ok[m][bins == 0].mean():.2f}",
+            cells = [f"<{q[0]:.4g}: {ok[m][bins == 0].mean():.2f}" if (bins == 0).any() else "<: -",
                      f"mid: {ok[m][bins == 1].mean():.2f}" if (bins == 1).any() else "mid: -",
-                     f">{q[1]:.4g}: {ok[m][bins == 2].mean():.2f}" if (bins == 2).any() else ">: -"]
+                     f"≥{q[1]:.4g}: {ok[m][bins == 2].mean():.2f}" if (bins == 2).any() else "≥: -"]
             print(f"  {f:12s} " + " | ".join(cells))
 
 
