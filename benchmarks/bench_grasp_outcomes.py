@@ -36,9 +36,18 @@ FEATURES = ("rank", "width", "section_gt", "overlap_gt", "offset_gt", "tilt_deg"
             "q_head", "q_narrow", "n_support", "depth_gt", "cone_gt_deg", "q_antipodal")
 
 
-def gt_pose_diagnostics(world, target_id: int, T: np.ndarray, width: float, contacts=None,
+def target_surface(world, target_id: int, n: int = 20000, seed: int = 0) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """The target's GT mesh at its world pose and n (n, 3) seeded samples on it (evaluation only)."""
+    mesh = world.model(target_id).mesh.copy()
+    mesh.apply_transform(world.object_pose(target_id))
+    P = trimesh.sample.sample_surface(mesh, n, seed=seed)[0] if len(mesh.faces) else np.zeros((0, 3))
+    return mesh, P
+
+
+def gt_pose_diagnostics(mesh: trimesh.Trimesh, P: np.ndarray, T: np.ndarray, width: float, contacts=None,
                         finger_width: float = 0.02, pad_length: float = 0.045) -> dict:
-    """GT geometry of the target between the pads of grasp T (4, 4) with opening width (m).
+    """GT geometry of the target (mesh and surface samples P (N, 3), :func:`target_surface`) between the
+    pads of grasp T (4, 4) with opening width (m).
 
     section_gt: extent (m) along the closing axis of the target's surface samples inside the finger
     slab (|x| ≤ finger_width/2, -pad_length ≤ z ≤ 0.005, |y| ≤ width/2 + 5 mm); overlap_gt: their extent
@@ -46,10 +55,6 @@ def gt_pose_diagnostics(world, target_id: int, T: np.ndarray, width: float, cont
     (the grasp's centring error); depth_gt: lowest z of the part in the slab (how far past the tips it
     reaches); cone_gt_deg: the worst angle between a contact's (K, 3) GT surface normal and the closing axis.
     """
-    To = world.object_pose(target_id)
-    mesh = world.model(target_id).mesh.copy()
-    mesh.apply_transform(To)
-    P = mesh.sample(20000) if len(mesh.faces) else np.zeros((0, 3))
     loc = (P - T[:3, 3]) @ T[:3, :3]
     x, y, z = loc.T
     sel = (np.abs(x) <= finger_width / 2) & (z >= -pad_length) & (z <= 0.005) & (np.abs(y) <= width / 2 + 0.005)
@@ -75,18 +80,19 @@ def scene_rows(task: str, seed: int, method: str, top: int, cache_dir: str | Non
         cfg = replace(config.ranking, top_k=top, max_feasibility_checks=200)
         ranked, _ = rank_grasps_with_info(cands, A, cfg, feasible_fn=lambda c: check(c.T_base_grasp, c.width))
         state, rows = world.save_state(), []
+        mesh, P = target_surface(world, scene.target_id)       # every execution starts from this pose
         for i, rg in enumerate(ranked):
             world.restore_state(state)
             c = rg.candidate
-            diag = gt_pose_diagnostics(world, scene.target_id, c.T_base_grasp, c.width, c.contacts)
+            diag = gt_pose_diagnostics(mesh, P, c.T_base_grasp, c.width, c.contacts)
             out = execute_grasp(world, c.T_base_grasp, c.width, scene.target_id, cfg=sim.execution)
             tilt = float(np.degrees(np.arccos(np.clip(-c.T_base_grasp[2, 2], -1, 1))))
             closing_z = float(abs(c.T_base_grasp[2, 1]))
             info = {k: v for k, v in c.info.items() if isinstance(v, float)}
             rows.append({"task": task, "seed": seed, "method": method, "steps": len(poses) - 1, "rank": i,
                          "width": c.width, "Q": rg.Q, "on_affordance": rg.terms["on_affordance"],
-                         "tilt_deg": tilt, "closing_z": closing_z, **info, **diag, "reason": out.reason, "fgs": out.fgs, "gs": out.gs,
-                         "lift": out.lift_height})
+                         "tilt_deg": tilt, "closing_z": closing_z, **info, **diag, "reason": out.reason,
+                         "fgs": out.fgs, "gs": out.gs, "lift": out.lift_height})
         return rows
     finally:
         world.close()

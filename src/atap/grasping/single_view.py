@@ -372,19 +372,16 @@ class SingleViewGraspGenerator:
             w = hi - lo + cfg.width_margin
             finger, palm = hand_collision(x, y - yc, z, w / 2, hand, pad, cfg.approach_clearance)
             ok = ~(finger | palm).any(axis=0)
-            ax = np.abs(x)
             stats["collision"] += int((~ok).sum())
-            inrun = ((ax <= fw) & (z >= -L) & (z <= tip) & (y >= lo - 1e-6) & (y <= hi + 1e-6))
-            inrun[nt:] = False
-            nsup = inrun.sum(axis=0)
-            yl = np.where(inrun, y, np.inf).argmin(axis=0)
-            yh = np.where(inrun, y, -np.inf).argmax(axis=0)
-            sel = np.flatnonzero(ok)
+            sel = np.flatnonzero(ok)                    # the survivors' target points in their run: the contacts
+            xt, yt, zt, lo, hi = x[:nt, sel], y[:nt, sel], z[:nt, sel], lo[sel], hi[sel]
+            inrun = (np.abs(xt) <= fw) & (zt >= -L) & (zt <= tip) & (yt >= lo - 1e-6) & (yt <= hi + 1e-6)
+            yl = np.where(inrun, yt, np.inf).argmin(axis=0)
+            yh = np.where(inrun, yt, -np.inf).argmax(axis=0)
             res["g"].append(g[sel]); res["shift"].append(yc[sel]); res["w"].append(w[sel])
-            res["nsup"].append(nsup[sel]); res["c1"].append(C[yl[sel]]); res["c2"].append(C[yh[sel]])
-            res["imag"].append((yl[sel] >= n_obs).astype(int) + (yh[sel] >= n_obs))
-            res["anti"].append(contact_alignment(y[:nt, sel], inrun[:nt, sel], lo[sel], hi[sel], normals, b[g[sel]],
-                                                 cfg.contact_band))
+            res["nsup"].append(inrun.sum(axis=0)); res["c1"].append(C[yl]); res["c2"].append(C[yh])
+            res["imag"].append((yl >= n_obs).astype(int) + (yh >= n_obs))
+            res["anti"].append(contact_alignment(yt, inrun, lo, hi, normals, b[g[sel]], cfg.contact_band))
         info.update({f"n_{k}_rejected": v for k, v in stats.items()}, t_collision_s=time.perf_counter() - t0)
         gsel = np.concatenate(res["g"]) if res["g"] else np.zeros(0, int)
         if len(gsel) == 0:
