@@ -263,6 +263,23 @@ def test_hand_model_covers_the_urdf_collision_meshes():
     assert m["fingers"][below_palm].all()              # in front of the hand body, the finger boxes hold them
 
 
+def test_hand_boxes_and_collision_masks_are_one_model():
+    """The box corners (table test, corner heights) and the point masks (collision tests) come from one
+    definition: a point is in a mask exactly when it lies in one of hand_boxes' boxes."""
+    from atap.grasping.gripper import hand_boxes, hand_collision
+
+    rng = np.random.default_rng(3)
+    P = rng.uniform(-0.16, 0.05, (50000, 3)) * [0.5, 1.0, 1.0]
+    for w, pad, clear in ((0.0, 0.0, 0.0), (0.03, 0.002, 0.05), (0.08, 0.001, 0.0)):
+        fingers, palm = hand_collision(P[:, 0], P[:, 1], P[:, 2], w / 2, padding=pad, approach_clearance=clear)
+        boxes = hand_boxes(w, padding=pad, approach_clearance=clear)
+        assert set(boxes) == {"left_finger", "right_finger", "left_base", "right_base", "palm"}
+        inside = {k: np.all((P >= lo[0]) & (P <= hi[0]), axis=1) for k, (lo, hi) in boxes.items()}
+        np.testing.assert_array_equal(palm, inside["palm"])
+        np.testing.assert_array_equal(fingers, np.any([v for k, v in inside.items() if k != "palm"], axis=0))
+        assert fingers.any() and palm.any()
+
+
 def test_deterministic_given_rng():
     P = make_box_cloud(rng=np.random.default_rng(1))
     gen = make_grasp_generator("antipodal")

@@ -61,50 +61,61 @@ def _as_batch(T_base_grasp: np.ndarray, width) -> tuple[np.ndarray, np.ndarray, 
     return T, w, single
 
 
+def _box_bounds(half_width, geometry: PandaHandGeometry, padding: float, approach_clearance: float) -> dict:
+    """The hand as boxes {name: ((x_lo, y_lo, z_lo), (x_hi, y_hi, z_hi))}: "finger" and "base" on the
+    +y side (the -y side is their mirror image in y) and "palm"; each bound a float or an array
+    broadcastable to ``half_width`` (w/2, any shape). The one definition of the hand model."""
+    g, pad, hw = geometry, padding, half_width
+    fx, z_lo = g.finger_width / 2 + pad, -g.finger_length - pad
+    px, py = g.palm_extent[0] / 2 + pad, g.palm_extent[1] / 2 + pad
+    return {"finger": ((-fx, hw - pad, z_lo), (fx, hw + g.finger_thickness + pad, g.tip_extension + pad)),
+            "base": ((-fx, hw - pad, z_lo),
+                     (fx, hw + g.finger_base_thickness + pad, -g.finger_length + g.finger_base_length + pad)),
+            "palm": ((-px, -py, -g.palm_start - g.palm_extent[2] - approach_clearance - pad),
+                     (px, py, -g.palm_start + pad))}
+
+
 def hand_boxes(width, geometry: PandaHandGeometry = PANDA_HAND, padding: float = 0.0,
                approach_clearance: float = 0.0) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Axis-aligned hand boxes in the grasp frame for openings ``width`` (G,) (or a scalar).
 
-    Returns {"left_finger" (-y), "right_finger" (+y), "left_base", "right_base", "palm"} ->
+    Returns {"right_finger" (+y), "left_finger" (-y), "right_base", "left_base", "palm"} ->
     (lo (G, 3), hi (G, 3)), each box inflated by ``padding``; the palm extended back by
     ``approach_clearance`` along -z.
     """
-    w = np.atleast_1d(np.asarray(width, dtype=float))
-    g = geometry
-    one = np.ones_like(w)
-    fx, L, tip = g.finger_width / 2 + padding, g.finger_length, g.tip_extension
-    y_in = w / 2 - padding
+    hw = np.atleast_1d(np.asarray(width, dtype=float)) / 2
+
+    def stack(x, y, z):
+        return np.stack(np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(z, float), hw)[:3], 1)
+
     out = {}
-    for name, th, z_hi in (("finger", g.finger_thickness, tip), ("base", g.finger_base_thickness,
-                                                                   -L + g.finger_base_length)):
-        y_out = w / 2 + th + padding
-        z_lo, z_hi = -L - padding, z_hi + padding
-        out[f"right_{name}"] = (np.stack([-fx * one, y_in, z_lo * one], 1), np.stack([fx * one, y_out, z_hi * one], 1))
-        out[f"left_{name}"] = (np.stack([-fx * one, -y_out, z_lo * one], 1), np.stack([fx * one, -y_in, z_hi * one], 1))
-    px, py, pz = g.palm_extent[0] / 2 + padding, g.palm_extent[1] / 2 + padding, g.palm_extent[2]
-    out["palm"] = (np.stack([-px * one, -py * one, (-g.palm_start - pz - approach_clearance - padding) * one], 1),
-                   np.stack([px * one, py * one, (-g.palm_start + padding) * one], 1))
+    for name, (lo, hi) in _box_bounds(hw, geometry, padding, approach_clearance).items():
+        if name == "palm":
+            out[name] = (stack(*lo), stack(*hi))
+            continue
+        out[f"right_{name}"] = (stack(*lo), stack(*hi))
+        out[f"left_{name}"] = (stack(lo[0], -hi[1], lo[2]), stack(hi[0], -lo[1], hi[2]))
     return out
 
 
 def hand_collision(x: np.ndarray, y: np.ndarray, z: np.ndarray, half_width, geometry: PandaHandGeometry = PANDA_HAND,
                    padding: float = 0.0, approach_clearance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(fingers, palm) bool masks of grasp-frame coordinates x, y, z (any one shape) inside the finger
-    boxes (pads and bases, either side) and the palm box; half_width: w/2, broadcastable to that shape."""
-    g, pad = geometry, padding
-    L = g.finger_length
-    ax, ay = np.abs(x), np.abs(y)
-    side = (ax <= g.finger_width / 2 + pad) & (z >= -L - pad) & (ay >= half_width - pad)
-    fingers = side & (((z <= g.tip_extension + pad) & (ay <= half_width + g.finger_thickness + pad))
-                      | ((z <= -L + g.finger_base_length + pad) & (ay <= half_width + g.finger_base_thickness + pad)))
-    palm = ((ax <= g.palm_extent[0] / 2 + pad) & (ay <= g.palm_extent[1] / 2 + pad) & (z <= -g.palm_start + pad)
-            & (z >= -g.palm_start - g.palm_extent[2] - approach_clearance - pad))
-    return fingers, palm
+    boxes (pads and bases, either side) and the palm box of :func:`hand_boxes`; half_width: w/2,
+    broadcastable to that shape."""
+    b = _box_bounds(half_width, geometry, padding, approach_clearance)
+    ay = np.abs(y)
+
+    def inside(box, yy):
+        (x0, y0, z0), (x1, y1, z1) = box
+        return (x >= x0) & (x <= x1) & (yy >= y0) & (yy <= y1) & (z >= z0) & (z <= z1)
+
+    return inside(b["finger"], ay) | inside(b["base"], ay), inside(b["palm"], y)
 
 
 def hand_box_corners(width, geometry: PandaHandGeometry = PANDA_HAND, padding: float = 0.0,
                      approach_clearance: float = 0.0) -> np.ndarray:
-    """(G, 24, 3) corners of the three hand boxes in the grasp frame."""
+    """(G, 40, 3) corners of the five hand boxes in the grasp frame."""
     boxes = hand_boxes(width, geometry, padding, approach_clearance)
     sel = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])  # (8, 3): lo/hi per axis
     out = []
