@@ -220,6 +220,30 @@ def test_hypothesis_quality_prefers_the_grasp_every_placement_supports():
     assert agree[0] == 1.0
 
 
+def test_hypothesis_quality_needs_contact_faces_square_to_the_closing_axis():
+    """With the completion's normals, q_k is the imagined shape's q_antipodal: a 1.5 cm bar whose side
+    walls face the closing axis scores 1; the same points with normals of a rim or top face score 0."""
+    from atap.grasping.hypotheses import hypothesis_grasp_quality
+    from atap.grasping.types import GraspCandidate
+
+    x = np.linspace(-0.03, 0.03, 31)
+    z = np.linspace(0.0, 0.015, 6)
+    walls = [np.stack(np.meshgrid(x, [y], z), -1).reshape(-1, 3) for y in (-0.0075, 0.0075)]
+    P = np.concatenate(walls) + [0.45, 0.0, 0.0]
+    side_n = np.concatenate([np.tile([0.0, -1.0, 0.0], (len(walls[0]), 1)), np.tile([0.0, 1.0, 0.0], (len(walls[1]), 1))])
+    top_n = np.tile([0.0, 0.0, 1.0], (len(P), 1))
+    T = np.eye(4)
+    T[:3, :3] = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])       # from above, closing along y
+    T[:3, 3] = [0.45, 0.0, 0.0075]
+    g = [GraspCandidate(T_base_grasp=T, width=0.03, quality=0.9)]
+    w = np.array([0.5, 0.5])
+    qH, q = hypothesis_grasp_quality(g, [P, P], w, normals=[side_n, top_n])
+    np.testing.assert_allclose(q[0], [1.0, 0.0])
+    assert qH[0] < 0.5                                              # the placements disagree: spread penalty
+    no_normals, _ = hypothesis_grasp_quality(g, [P], w[:1], normals=[None])
+    assert no_normals[0] == 1.0                                     # without normals: collision and support only
+
+
 def test_part_too_low_gives_no_grasp_and_says_why():
     g = np.stack(np.meshgrid(np.linspace(0.4, 0.45, 26), np.linspace(-0.02, 0.02, 21)), -1).reshape(-1, 2)
     sticker = np.c_[g, np.full(len(g), 0.0005)]                # 0.5 mm above the table

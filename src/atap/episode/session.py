@@ -335,7 +335,9 @@ class Session:
         if lam <= 0 or self.config.grasp_completion_radius <= 0 or not cands or not state.hypotheses:
             return cands
         qH, q = hypothesis_grasp_quality(cands, [h.points for h in state.hypotheses], state.weights,
-                                         beta=self.config.hypothesis_grasp_beta)
+                                         beta=self.config.hypothesis_grasp_beta,
+                                         normals=[h.normals for h in state.hypotheses],
+                                         contact_band=self.config.single_view.contact_band)
         rec.notes.append(f"grasp quality across {len(state.hypotheses)} hypotheses: median q_H {np.median(qH):.2f}")
         return [replace(c, quality=float(np.clip((1 - lam) * c.quality + lam * qh, 0.0, 1.0)),
                         info={**c.info, "q_H": float(qh), "s_generator": float(c.quality)})

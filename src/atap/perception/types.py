@@ -88,6 +88,14 @@ class Hypothesis:
     completion: Completion | None = None
     merged: int = 1
 
+    @property
+    def normals(self) -> np.ndarray | None:
+        """(N, 3) unit normals of ``points`` in the base frame (the completion's, rotated by T_reg), or
+        None without a completion."""
+        if self.completion is None or len(self.completion.normals) != len(self.points):
+            return None
+        return np.asarray(self.completion.normals, float) @ self.T_reg[:3, :3].T
+
     def transform(self, points_canonical: np.ndarray) -> np.ndarray:
         """Map canonical (N, 3) points into the base frame: T_reg (alpha p)."""
         return apply(self.T_reg, self.alpha * np.asarray(points_canonical, float))
