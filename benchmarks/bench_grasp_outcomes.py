@@ -2,7 +2,7 @@
 
 Run: .venv/bin/python benchmarks/bench_grasp_outcomes.py --method atap --tasks knife-cut --seeds 0-9 \
         --top 6 --out results/grasp_outcomes.jsonl [--set single_view.quality_weights=[...]]
-     .venv/bin/python benchmarks/bench_grasp_outcomes.py --summarise results/grasp_outcomes.jsonl
+     .venv/bin/python benchmarks/bench_grasp_outcomes.py --summarise results/grasp_outcomes.jsonl [--md FILE.md]
 
 For each scene the method's closed loop runs to its grasp decision (nothing executed). Then the grasp
 stage is re-run on the final perception state (``Session.grasp_candidates``), the first ``--top``
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from collections import defaultdict
 from dataclasses import replace
 
@@ -33,7 +34,7 @@ from atap.sim.grasp_exec import execute_grasp
 from atap.sim.scenes import sample_scene
 
 FEATURES = ("rank", "width", "section_gt", "overlap_gt", "offset_gt", "tilt_deg", "closing_z", "q_known", "q_support",
-            "q_head", "q_narrow", "n_support", "depth_gt", "cone_gt_deg", "q_antipodal")
+            "q_head", "q_narrow", "n_support", "depth_gt", "cone_gt_deg", "q_antipodal", "s_generator", "q_H", "Q")
 
 
 def target_surface(world, target_id: int, n: int = 20000, seed: int = 0) -> tuple[trimesh.Trimesh, np.ndarray]:
@@ -98,15 +99,16 @@ def scene_rows(task: str, seed: int, method: str, top: int, cache_dir: str | Non
         world.close()
 
 
-def print_terciles(rows: list[dict]) -> None:
+def tercile_lines(rows: list[dict]) -> list[str]:
     """FGS rate per tercile of every feature (below the 1/3 quantile, between, at or above the 2/3), per task."""
     by_task = defaultdict(list)
     for r in rows:
         by_task[r["task"]].append(r)
+    out = []
     for task, rs in sorted(by_task.items()):
         first = [r["fgs"] for r in rs if r["rank"] == 0]
-        print(f"\n{task}: {len(rs)} executions, FGS {np.mean([r['fgs'] for r in rs]):.2f}; the first ranked grasp "
-              f"FGS in {sum(first)} of {len(first)} scenes")
+        out.append(f"{task}: {len(rs)} executions, FGS {np.mean([r['fgs'] for r in rs]):.2f}; the first ranked grasp "
+                   f"FGS in {sum(first)} of {len(first)} scenes")
         for f in FEATURES:
             v = np.array([r.get(f, np.nan) for r in rs], float)
             ok = np.array([r["fgs"] for r in rs])
@@ -118,7 +120,17 @@ def print_terciles(rows: list[dict]) -> None:
             cells = [f"<{q[0]:.4g}: {ok[m][bins == 0].mean():.2f}" if (bins == 0).any() else "<: -",
                      f"mid: {ok[m][bins == 1].mean():.2f}" if (bins == 1).any() else "mid: -",
                      f"≥{q[1]:.4g}: {ok[m][bins == 2].mean():.2f}" if (bins == 2).any() else "≥: -"]
-            print(f"  {f:12s} " + " | ".join(cells))
+            out.append(f"  {f:12s} " + " | ".join(cells))
+        out.append("")
+    return out
+
+
+def write_report(jsonl: str, md: str) -> None:
+    """The tercile summary of the rows in ``jsonl`` as the markdown report ``md`` (the README embeds it)."""
+    lines = tercile_lines([json.loads(line) for line in open(jsonl)])
+    stem = os.path.splitext(os.path.basename(jsonl))[0]
+    with open(md, "w") as fh:
+        fh.write(f"# Grasp outcomes: {stem}\n\n```\n" + "\n".join(lines).rstrip() + "\n```\n")
 
 
 def main() -> None:
@@ -132,9 +144,13 @@ def main() -> None:
                     help="config override, as for atap bench (repeatable)")
     ap.add_argument("--out", default=None, help="append the rows to this JSONL file")
     ap.add_argument("--summarise", default=None, metavar="JSONL", help="only print the terciles of these rows")
+    ap.add_argument("--md", default=None, metavar="FILE", help="with --summarise: write them as this markdown report")
     a = ap.parse_args()
     if a.summarise:
-        print_terciles([json.loads(line) for line in open(a.summarise)])
+        if a.md:
+            write_report(a.summarise, a.md)
+        else:
+            print("\n".join(tercile_lines([json.loads(line) for line in open(a.summarise)])))
         return
     config, sim = load_study_config(None, a.set)
     rows = []
@@ -147,7 +163,7 @@ def main() -> None:
                 with open(a.out, "a") as fh:
                     for r in rs:
                         fh.write(json.dumps(r) + "\n")
-    print_terciles(rows)
+    print("\n".join(tercile_lines(rows)))
 
 
 if __name__ == "__main__":
