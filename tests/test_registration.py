@@ -213,6 +213,21 @@ def test_lying_mug_top_view_best_hypothesis_finds_handle():
     assert max(errs) < 0.02, errs
 
 
+def test_hypothesis_normals_are_the_registered_surface_normals():
+    """Hypothesis.normals (the grasp's imagined contact normals) are the registered completion mesh's
+    outward face normals at its points, for every hypothesis of a lying (rotated) mug."""
+    import trimesh
+
+    f, _ = lying_mug_trial(np.random.default_rng(0))
+    st = PerceptionPipeline().step(f.obs, f.target, f.others, TASK)
+    for h in st.hypotheses:
+        mesh = trimesh.Trimesh(h.transform(h.completion.mesh_vertices), h.completion.mesh_faces, process=False)
+        _, _, tri = trimesh.proximity.closest_point(mesh, h.points)
+        cos = np.einsum("ij,ij->i", h.normals, mesh.face_normals[tri])
+        np.testing.assert_allclose(np.linalg.norm(h.normals, axis=1), 1.0, atol=1e-6)
+        assert np.median(cos) > 0.95, np.median(cos)
+
+
 @pytest.mark.parametrize("category,affordance", [("knife", "handle"), ("scissors", "loop")])
 def test_flat_tools_top_view_best_hypothesis_finds_affordance(category, affordance):
     from atap.sim.objects import make_knife, make_scissors
