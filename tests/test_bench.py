@@ -175,6 +175,22 @@ def test_resume_skips_finished_and_reruns_torn(tmp_path):
     assert sorted(keys) == sorted(s.key for s in specs)           # every episode exactly once
     runs = read_runs(tmp_path)
     assert [r["ran"] for r in runs] == [2, 3, 0] and all(r["complete"] for r in runs)
+    assert all(set(r["code"]) == {"atap", "commit", "dirty"} for r in runs)   # which code made the rows
+
+
+def test_run_record_names_the_git_commit_of_the_imported_code():
+    import subprocess
+    from pathlib import Path
+
+    import atap
+    from atap.eval.results import code_version
+
+    root = Path(atap.__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        pytest.skip("atap is not imported from a git checkout")
+    head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    code = code_version()
+    assert code["commit"] == head and len(head) == 40 and isinstance(code["dirty"], bool)
 
 
 def test_raising_episode_becomes_error_row_after_retries(tmp_path):

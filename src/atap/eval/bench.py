@@ -30,7 +30,7 @@ from atap.config_io import dict_hash
 from atap.errors import ConfigError
 from atap.eval.executors import Guarded, make_executor, run_all
 from atap.eval.results import (EPISODES_DIR, RESULTS_FILE, SCHEMA_VERSION, ResultsWriter, append_run_record,
-                               drop_rows, read_results, row_key, write_json_atomic)
+                               code_version, drop_rows, read_results, row_key, write_json_atomic)
 
 TRACE_FIELDS = ("t", "decision", "termination", "H_t", "r_t", "n_candidates", "n_feasible")
 DEFAULT_RETRIES = 1  #: re-runs of a failed / lost episode before its error row is written (2 attempts)
@@ -312,6 +312,7 @@ def run_bench(specs: list[EpisodeSpec], out_dir: str | Path, executor: str = "lo
     and ray executors — a module-level function). Its exceptions become error rows."""
     t_start = time.perf_counter()
     started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    code = code_version()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results_path = out / RESULTS_FILE
@@ -370,7 +371,7 @@ def run_bench(specs: list[EpisodeSpec], out_dir: str | Path, executor: str = "lo
         wall = time.perf_counter() - t_start
         summary = BenchSummary(str(out), len(specs), len(done_keys), n_ok + n_err, n_ok, n_err, retried, wall,
                                executor, workers)
-        append_run_record(out, {"started_at": started_at, "argv": argv, "host": socket.gethostname(),
+        append_run_record(out, {"started_at": started_at, "argv": argv, "code": code, "host": socket.gethostname(),
                                 "cpu_count": os.cpu_count(), "retries": retries, "complete":
                                 n_ok + n_err == len(todo), **summary.to_dict()})
     return summary

@@ -430,6 +430,14 @@ def write_failure_flow(rows: list[dict], out: Path, results_dir) -> list[Path]:
 
 
 # ---------------------------------------------------------------------------------------- compute
+
+def _code_cell(code: dict | None) -> str:
+    """The runs table's code column: short commit (+ "dirty"), "-" for records without one."""
+    if not code or not code.get("commit"):
+        return "-"
+    return f"`{code['commit'][:7]}`" + (" dirty" if code.get("dirty") else "")
+
+
 def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
     timed = [r for r in rows if (r.get("timings") or {}).get("episode") is not None]
     ran = [r for r in timed if r.get("status") == "ok"]
@@ -450,7 +458,7 @@ def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
                      _num(_median(t("loop"))), _num(_median(t("execution")))] + [_num(_median(t(s)), 3) for s in stages]
                     + [_num(60.0 / mean_ep if mean_ep and mean_ep == mean_ep else float("nan"), 1)])
     runs = read_runs(results_dir)
-    rbody = [[str(r.get("started_at")), str(r.get("executor")), str(r.get("workers")), str(r.get("ran")),
+    rbody = [[str(r.get("started_at")), _code_cell(r.get("code")), str(r.get("executor")), str(r.get("workers")), str(r.get("ran")),
               str(r.get("skipped")), _num(r.get("wall_s"), 1), _num(r.get("episodes_per_min"), 2),
               "yes" if r.get("complete") else "no"] for r in runs]
     total_ran = sum(int(r.get("ran") or 0) for r in runs)
@@ -465,7 +473,7 @@ def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
           f"\nError rows with timings: {len(err_timed)}, {sum(r['timings']['episode'] for r in err_timed):.1f} s of "
           "worker time (last attempt only; e.g. scene sampling that found no valid scene).\n",
           "\n## Runs (runs.jsonl: one line per `atap bench` invocation)\n",
-          _md_table(["started (UTC)", "executor", "workers", "ran", "skipped", "wall s", "episodes/min", "complete"],
+          _md_table(["started (UTC)", "code", "executor", "workers", "ran", "skipped", "wall s", "episodes/min", "complete"],
                     rbody) if rbody else "No runs.jsonl records.\n",
           f"\nAll runs: {total_ran} episodes in {total_wall:.0f} s wall"
           + (f" = {60.0 * total_ran / total_wall:.2f} episodes/min.\n" if total_wall > 0 else ".\n"),

@@ -3,7 +3,7 @@
 File layout of a results directory ``results/NAME/``::
 
     results.jsonl    one row per (task, seed, method, config hash[, objects hash]) — append-only
-    runs.jsonl       one record per ``atap bench`` invocation (command, counts, wall time)
+    runs.jsonl       one record per ``atap bench`` invocation (command, code commit, counts, wall time)
     episodes/        per-episode full JSON with the trace (``--artifacts``)
 
 Row schema (``SCHEMA_VERSION`` 2; every key is always present, values may be null; version 1 rows
@@ -197,6 +197,28 @@ def write_json_atomic(path: str | Path, obj) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def code_version() -> dict:
+    """Which code ran: {"atap": package version, "commit": git HEAD of the checkout the imported atap
+    lives in (None outside a git checkout, e.g. an installed wheel), "dirty": uncommitted changes there}.
+    Rows are keyed by config hash only, so this is what tells two runs of one config apart."""
+    import subprocess
+
+    import atap
+
+    root = Path(atap.__file__).resolve().parents[2]
+    out = {"atap": getattr(atap, "__version__", None), "commit": None, "dirty": None}
+    try:
+        git = ["git", "-C", str(root)]
+        out["commit"] = subprocess.run(git + ["rev-parse", "HEAD"], capture_output=True, text=True, timeout=10,
+                                       check=True).stdout.strip() or None
+        status = subprocess.run(git + ["status", "--porcelain", "--untracked-files=no", "--", "src"],
+                                capture_output=True, text=True, timeout=10, check=True).stdout
+        out["dirty"] = bool(status.strip())
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
 
 
 def append_run_record(out_dir: str | Path, record: dict) -> None:
