@@ -34,7 +34,7 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from atap.eval.paper import PAPER_TABLE_I, PAPER_TABLE_II
-from atap.eval.results import RESULTS_FILE, read_results, read_runs
+from atap.eval.results import RESULTS_FILE, code_label, read_results, read_runs
 
 Z95 = 1.959963984540054
 TASK_ORDER = ("mug-pour", "knife-cut", "scissors-cut")
@@ -431,13 +431,6 @@ def write_failure_flow(rows: list[dict], out: Path, results_dir) -> list[Path]:
 
 # ---------------------------------------------------------------------------------------- compute
 
-def _code_cell(code: dict | None) -> str:
-    """The runs table's code column: short commit (+ "dirty"), "-" for records without one."""
-    if not code or not code.get("commit"):
-        return "-"
-    return f"`{code['commit'][:7]}`" + (" dirty" if code.get("dirty") else "")
-
-
 def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
     timed = [r for r in rows if (r.get("timings") or {}).get("episode") is not None]
     ran = [r for r in timed if r.get("status") == "ok"]
@@ -458,8 +451,8 @@ def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
                      _num(_median(t("loop"))), _num(_median(t("execution")))] + [_num(_median(t(s)), 3) for s in stages]
                     + [_num(60.0 / mean_ep if mean_ep and mean_ep == mean_ep else float("nan"), 1)])
     runs = read_runs(results_dir)
-    rbody = [[str(r.get("started_at")), _code_cell(r.get("code")), str(r.get("executor")), str(r.get("workers")), str(r.get("ran")),
-              str(r.get("skipped")), _num(r.get("wall_s"), 1), _num(r.get("episodes_per_min"), 2),
+    rbody = [[str(r.get("started_at")), code_label(r.get("code")), str(r.get("executor")), str(r.get("workers")),
+              str(r.get("ran")), str(r.get("skipped")), _num(r.get("wall_s"), 1), _num(r.get("episodes_per_min"), 2),
               "yes" if r.get("complete") else "no"] for r in runs]
     total_ran = sum(int(r.get("ran") or 0) for r in runs)
     total_wall = sum(float(r.get("wall_s") or 0.0) for r in runs)

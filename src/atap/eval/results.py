@@ -221,6 +221,13 @@ def code_version() -> dict:
     return out
 
 
+def code_label(code: dict | None) -> str:
+    """A run record's code as a table cell: short commit (+ " dirty"), "-" for records without one."""
+    if not code or not code.get("commit"):
+        return "-"
+    return f"`{code['commit'][:7]}`" + (" dirty" if code.get("dirty") else "")
+
+
 def append_run_record(out_dir: str | Path, record: dict) -> None:
     """Append one invocation record to runs.jsonl (same atomic-line rule as results)."""
     with ResultsWriter(Path(out_dir) / RUNS_FILE) as w:
