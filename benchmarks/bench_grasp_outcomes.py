@@ -125,9 +125,8 @@ def tercile_lines(rows: list[dict]) -> list[str]:
     return out
 
 
-def write_report(jsonl: str, md: str) -> None:
-    """The tercile summary of the rows in ``jsonl`` as the markdown report ``md`` (the README embeds it)."""
-    lines = tercile_lines([json.loads(line) for line in open(jsonl)])
+def write_report(lines: list[str], jsonl: str, md: str) -> None:
+    """The tercile summary ``lines`` of the rows in ``jsonl`` as the markdown report ``md`` (the README embeds it)."""
     stem = os.path.splitext(os.path.basename(jsonl))[0]
     with open(md, "w") as fh:
         fh.write(f"# Grasp outcomes: {stem}\n\n```\n" + "\n".join(lines).rstrip() + "\n```\n")
@@ -147,10 +146,11 @@ def main() -> None:
     ap.add_argument("--md", default=None, metavar="FILE", help="with --summarise: write them as this markdown report")
     a = ap.parse_args()
     if a.summarise:
+        lines = tercile_lines([json.loads(line) for line in open(a.summarise)])
         if a.md:
-            write_report(a.summarise, a.md)
+            write_report(lines, a.summarise, a.md)
         else:
-            print("\n".join(tercile_lines([json.loads(line) for line in open(a.summarise)])))
+            print("\n".join(lines))
         return
     config, sim = load_study_config(None, a.set)
     rows = []

@@ -334,9 +334,12 @@ class Session:
         lam, state = self.config.hypothesis_grasp_weight, self._state
         if lam <= 0 or self.config.grasp_completion_radius <= 0 or not cands or not state.hypotheses:
             return cands
+        normals = [h.normals for h in state.hypotheses]
+        if any(n is None for n in normals):
+            rec.notes.append("fallback: a hypothesis has no completion normals; its q_k scores collision and "
+                             "support only")
         qH, q = hypothesis_grasp_quality(cands, [h.points for h in state.hypotheses], state.weights,
-                                         beta=self.config.hypothesis_grasp_beta,
-                                         normals=[h.normals for h in state.hypotheses],
+                                         beta=self.config.hypothesis_grasp_beta, normals=normals,
                                          contact_band=self.config.single_view.contact_band)
         rec.notes.append(f"grasp quality across {len(state.hypotheses)} hypotheses: median q_H {np.median(qH):.2f}")
         return [replace(c, quality=float(np.clip((1 - lam) * c.quality + lam * qh, 0.0, 1.0)),

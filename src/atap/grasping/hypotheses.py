@@ -25,20 +25,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, points_in_gripper
+from atap.grasping.single_view import contact_alignment
 from atap.grasping.types import GraspCandidate
-
-
-def _face_alignment(y: np.ndarray, closing: np.ndarray, normals: np.ndarray, b: np.ndarray, band: float) -> np.ndarray:
-    """(G,) the worse contact face's best |n · b|: y, closing (G, M) grasp-frame y and closing-region mask
-    of M points with unit normals (M, 3); b (G, 3) closing axes. 0 where nothing lies between the fingers."""
-    yc = np.where(closing, y, np.nan)
-    with np.errstate(invalid="ignore"):
-        lo, hi = np.nanmin(yc, axis=1, initial=np.inf), np.nanmax(yc, axis=1, initial=-np.inf)
-    align = np.abs(b @ normals.T)                                                   # (G, M)
-    left = closing & (y <= lo[:, None] + band)
-    right = closing & (y >= hi[:, None] - band)
-    return np.minimum(np.where(left, align, 0).max(axis=1, initial=0.0),
-                      np.where(right, align, 0).max(axis=1, initial=0.0))
 
 
 def hypothesis_grasp_quality(candidates: list[GraspCandidate], completions: list[np.ndarray], weights: np.ndarray,
@@ -80,8 +68,12 @@ def hypothesis_grasp_quality(candidates: list[GraspCandidate], completions: list
             if N is None:
                 align = 1.0
             else:
-                y = (P @ Tc[:, :3, 1].T).T - np.einsum("gk,gk->g", Tc[:, :3, 3], Tc[:, :3, 1])[:, None]
-                align = _face_alignment(y, m["closing"], N, Tc[:, :3, 1], contact_band)
+                b = Tc[:, :3, 1]                                       # closing axes (G, 3)
+                y = P @ b.T - np.einsum("gk,gk->g", Tc[:, :3, 3], b)      # (M, G) grasp-frame y
+                inrun = m["closing"].T
+                y_lo = np.where(inrun, y, np.inf).min(axis=0)             # the outermost points between the fingers
+                y_hi = np.where(inrun, y, -np.inf).max(axis=0)
+                align = contact_alignment(y, inrun, y_lo, y_hi, N, b, contact_band)
             q[s:s + 64, k] = free * support * align
     mean = q @ w
     spread = np.sqrt(np.maximum(((q - mean[:, None]) ** 2) @ w, 0.0))
