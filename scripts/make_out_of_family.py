@@ -9,11 +9,16 @@ objects are built from trimesh primitives with other shapes and proportions:
 * knives: a finger guard, a cleaver, a long round handle;
 * scissors: asymmetric loops (one round, one oval), large loops, thick plastic rings.
 
+``--set dev`` writes a second, development set with other shapes again (an oval, a large C and a
+trapezoid mug handle; flat-wide, tapered and octagonal knife handles; long oval, small thin and
+one-big-loop scissors) to ``data/out_of_family_dev``: out-of-family robustness is tuned on it, never
+on the evaluation set.
+
 Output (committed): ``data/out_of_family/objects.yaml`` plus, per object, the visual mesh, the
 affordance mesh and the convex collision pieces as OBJ files. Use it with
 ``atap bench --objects data/out_of_family/objects.yaml`` (evaluation only: never tune on it).
 
-    .venv/bin/python scripts/make_out_of_family.py [--out data/out_of_family]
+    .venv/bin/python scripts/make_out_of_family.py [--set eval|dev] [--out DIR]
 """
 
 from __future__ import annotations
@@ -172,6 +177,42 @@ def scissors_set():
     ]
 
 
+def dev_set():
+    """The development set: other shapes again, for tuning out-of-family robustness without
+    touching the evaluation set above."""
+    r = 0.036
+    th = np.linspace(np.pi / 2, -np.pi / 2, 9)              # an oval handle at mid height
+    oval = np.c_[r - 0.004 + 0.030 * np.cos(th), np.zeros(9), 0.05 + 0.022 * np.sin(th)]
+    r_tall = 0.032                                          # tall narrow cup, a large C handle
+    c_big = np.c_[r_tall - 0.004 + 0.028 * np.cos(th), np.zeros(9), 0.065 + 0.04 * np.sin(th)]
+    trapezoid = [[r - 0.004, 0, 0.08], [r + 0.03, 0, 0.07], [r + 0.03, 0, 0.035], [r - 0.004, 0, 0.025]]
+    dev_mugs = [
+        mug("dev_mug_oval_handle", r, r, 0.09, oval, 0.008, 0.0055, (0.9, 0.9, 0.9, 1)),
+        mug("dev_mug_tall_c_handle", r_tall, r_tall, 0.12, c_big, 0.0065, 0.005, (0.5, 0.2, 0.6, 1)),
+        mug("dev_mug_trapezoid_handle", 0.038, 0.042, 0.09, trapezoid, 0.0075, 0.0055, (0.9, 0.7, 0.2, 1)),
+    ]
+    blade = [[0.0, -0.014], [0.14, -0.008], [0.165, 0.006], [0.0, 0.014]]
+    dev_knives = [
+        knife("dev_knife_flat_wide_handle", blade, 0.003, [box([0.11, 0.028, 0.014], [-0.057, 0, 0.007])], None,
+              (0.1, 0.1, 0.3, 1)),
+        knife("dev_knife_tapered_handle", [[0.0, -0.01], [0.15, -0.004], [0.17, 0.003], [0.0, 0.01]], 0.0025,
+              [box([0.05, 0.026, 0.02], [-0.027, 0, 0.01]), box([0.06, 0.018, 0.016], [-0.08, 0, 0.008])], None,
+              (0.3, 0.5, 0.2, 1)),
+        knife("dev_knife_octagonal_handle", [[0.0, -0.022], [0.15, -0.02], [0.16, 0.024], [0.0, 0.024]], 0.0035,
+              [trimesh.creation.cylinder(radius=0.012, segment=[[-0.12, 0, 0.012], [0.002, 0, 0.012]], sections=8)],
+              None, (0.6, 0.4, 0.1, 1)),
+    ]
+    dev_scissors = [
+        scissors("dev_scissors_long_ovals", ([-0.045, 0.016, 0], 0.022, 0.01, 0.003),
+                 ([-0.045, -0.016, 0], 0.022, 0.01, 0.003), 0.09, (0.8, 0.1, 0.5, 1)),
+        scissors("dev_scissors_small_thin", ([-0.03, 0.016, 0], 0.012, 0.012, 0.0025),
+                 ([-0.03, -0.016, 0], 0.012, 0.012, 0.0025), 0.08, (0.2, 0.2, 0.2, 1)),
+        scissors("dev_scissors_one_big_loop", ([-0.03, 0.015, 0], 0.01, 0.01, 0.004),
+                 ([-0.05, -0.025, 0], 0.026, 0.017, 0.004), 0.10, (0.1, 0.6, 0.7, 1)),
+    ]
+    return dev_mugs + dev_knives + dev_scissors
+
+
 def write_pieces(path: Path, pieces: list[trimesh.Trimesh]) -> None:
     """One OBJ with every convex piece as its own vertex group (atap's collision_mesh format)."""
     lines, off = [], 1
@@ -186,11 +227,15 @@ def write_pieces(path: Path, pieces: list[trimesh.Trimesh]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="data/out_of_family")
-    out = Path(ap.parse_args().out)
+    ap.add_argument("--set", choices=("eval", "dev"), default="eval",
+                    help="eval: the evaluation set (never tune on it); dev: the development set")
+    ap.add_argument("--out", default=None, help="default: data/out_of_family (eval) or data/out_of_family_dev (dev)")
+    a = ap.parse_args()
+    out = Path(a.out or ("data/out_of_family" if a.set == "eval" else "data/out_of_family_dev"))
     out.mkdir(parents=True, exist_ok=True)
     entries = []
-    for name, category, visual, affordance, pieces, mass, rgba in mugs() + knives() + scissors_set():
+    objects = mugs() + knives() + scissors_set() if a.set == "eval" else dev_set()
+    for name, category, visual, affordance, pieces, mass, rgba in objects:
         trimesh.util.concatenate(visual).export(out / f"{name}.obj")
         affordance.export(out / f"{name}_affordance.obj")
         write_pieces(out / f"{name}_collision.obj", pieces)
@@ -198,7 +243,8 @@ def main() -> None:
                         "affordance_mesh": f"{name}_affordance.obj", "collision_mesh": f"{name}_collision.obj",
                         "mass": mass, "rgba": [float(c) for c in rgba]})
     header = ("# Out-of-family targets (scripts/make_out_of_family.py): built unlike atap's procedural\n"
-              "# generator. Evaluation only: atap bench --objects data/out_of_family/objects.yaml\n")
+              + ("# generator. Evaluation only: atap bench --objects data/out_of_family/objects.yaml\n" if a.set == "eval"
+                 else "# generator. Development set (tune on it): atap bench --objects data/out_of_family_dev/objects.yaml\n"))
     (out / "objects.yaml").write_text(header + yaml.safe_dump({"objects": entries}, sort_keys=False))
     print(f"wrote {len(entries)} objects to {out}")
 

@@ -395,6 +395,48 @@ def test_contradicted_points_are_seen_through_not_occluded(world):
         contradicted_points(np.zeros((3, 2)), [f0], 0.005)
 
 
+def test_occluded_against_model_needs_the_model_to_predict_the_point_visible(world):
+    """A point the depth shows a surface 3 cm in front of is contradicted when nothing in the model
+    hides it, not when a model box does; seen-through and depth-consistent points are not."""
+    from atap.planning.nbv import occluded_against_model
+
+    f0, cfg = world["f0"], PlannerConfig()
+    h, w = f0.depth.shape
+    D = float(np.nanmedian(f0.depth[h // 2 - 2:h // 2 + 3, w // 2 - 2:w // 2 + 3]))
+    z_axis, cam = f0.T_base_cam[:3, 2], f0.T_base_cam[:3, 3]
+    pts = cam + np.outer([D + 0.03, D - 0.03, D], z_axis)          # behind the surface, seen through, on it
+    empty = build_occlusion_scene([], None)
+    np.testing.assert_array_equal(occluded_against_model(pts, [f0], empty, cfg), [True, False, False])
+    blocker = build_occlusion_scene([Box(center=cam + (D - 0.1) * z_axis, extent=np.full(3, 0.05))], None)
+    np.testing.assert_array_equal(occluded_against_model(pts, [f0], blocker, cfg), [False, False, False])
+
+
+def test_consistent_r_t_leaves_out_points_a_view_measured_behind_a_surface(world):
+    """r_t_scope="consistent": handle points that a frame should have seen under h_k* but measured
+    behind a surface 3 cm in front of them no longer count as verifiable; "reachable" counts them."""
+    h0, boxes = world["h"][0], world["boxes"]
+
+    def around(deg):
+        a = np.deg2rad(deg)
+        return look_at(CENTROID + 0.5 * np.array([np.cos(a), np.sin(a), 0.8]) / np.hypot(1, 0.8), CENTROID)
+
+    side = observe(world, around(60))
+    blocked = observe(world, around(120))
+    blocked = Observation(rgb=blocked.rgb, depth=blocked.depth - 0.03, K=blocked.K, T_base_cam=blocked.T_base_cam)
+    frames = [world["f0"], side, blocked]
+    plan = {scope: ViewPlanner(PlannerConfig(r_t_scope=scope)).plan(
+        ctx([h0], np.array([1.0]), frames, boxes, CENTROID, AllReachable(), t=2)) for scope in ("reachable", "consistent")}
+    np.testing.assert_array_equal(plan["reachable"].S[0], plan["consistent"].S[0])
+    assert plan["consistent"].S[0].sum() > 0
+    assert plan["consistent"].r_t < plan["reachable"].r_t - 0.05
+
+
+def test_nothing_verified_is_never_verified():
+    from atap.planning.nbv import reachable_unverified_ratio
+    assert reachable_unverified_ratio(np.zeros(5, bool), np.zeros(5, bool)) == 1.0
+    assert reachable_unverified_ratio(np.array([True, False]), np.zeros(2, bool)) == pytest.approx(0.0, abs=1e-5)
+
+
 def test_r_t_scope_is_validated():
     from atap.errors import ConfigError
     with pytest.raises(ConfigError, match="r_t_scope"):

@@ -55,12 +55,15 @@ class PlannerConfig(DictConfig):
     tau_H: float = 0.1
     """τ_H (nats): terminate only if the hypothesis entropy H_t < τ_H (and r_t < τ_r)."""
 
-    r_t_scope: str = "reachable"
-    """Which part of A^(k*) r_t counts: "all" (the paper's Eq., every predicted affordance point) or
-    "reachable" (default: the verified points plus the unverified ones some feasible, unvisited
-    candidate view would see under h_k* and no frame has seen through; the underside on the table,
-    faces behind fixed clutter and refuted points, which no view can verify, are left out).
-    With "all", flat objects never reach r_t < τ_r."""
+    r_t_scope: str = "consistent"
+    """Which part of A^(k*) r_t counts: "all" (the paper's Eq., every predicted affordance point);
+    "reachable" (the verified points plus the unverified ones some feasible, unvisited candidate
+    view would see under h_k* and no frame has seen through; the underside on the table, faces
+    behind fixed clutter and refuted points, which no view can verify, are left out); or
+    "consistent" (default: "reachable", also leaving out the points an acquired frame should have
+    seen under h_k* but measured a surface more than ε_d in front of: the depth contradicts h_k*
+    there from either side, so no later view verifies them under it). With "all", flat objects never
+    reach r_t < τ_r. With nothing verified, r_t is 1 in the last two scopes (never "verified")."""
 
     eps: float = 1e-6
     """ε: stability constant in q_ver's denominator |A| + ε, in r_t, and the clip of q̄ to
@@ -126,8 +129,8 @@ class PlannerConfig(DictConfig):
              f"table_z must be a finite number, got {self.table_z!r}")
         need(isinstance(self.min_elevation_deg, (int, float)) and -90.0 < self.min_elevation_deg < 90.0,
              f"min_elevation_deg must be in (-90, 90), got {self.min_elevation_deg!r}")
-        need(self.r_t_scope in ("all", "reachable"),
-             f"r_t_scope must be 'all' (paper) or 'reachable', got {self.r_t_scope!r}")
+        need(self.r_t_scope in ("all", "reachable", "consistent"),
+             f"r_t_scope must be 'all' (paper), 'reachable' or 'consistent', got {self.r_t_scope!r}")
         need(self.eps < 0.5, f"eps must be < 0.5 so that [eps, 1 - eps] is an interval, got {self.eps}")
         need(self.near < self.far, f"near ({self.near}) must be < far ({self.far})")
         need(self.far > self.radius, f"far ({self.far}) must exceed radius ({self.radius}) or the target is never in range")

@@ -19,7 +19,7 @@ from atap.planning.candidates import feasibility_summary, feasible_views, view_c
 from atap.planning.config import PlannerConfig, PlanningInputError
 from atap.planning.policy import PlanContext, PlanDecision, ViewPolicy
 from atap.planning.termination import REASON_VERIFIED, should_terminate, unverified_ratio
-from atap.planning.verification import depth_evidence
+from atap.planning.verification import depth_evidence, depth_residual
 from atap.planning.visibility import build_occlusion_scene, visible_from_views
 
 
@@ -93,9 +93,28 @@ def reachable_unverified_ratio(S: np.ndarray, reachable: np.ndarray, eps: float 
     candidate would see (:func:`visible_unverified`), minus those a frame already saw through
     (the seen-through mask of :func:`~atap.planning.verification.depth_evidence`). Points no candidate can observe (the
     underside on the table, faces behind fixed clutter) or already refuted are excluded: no view can
-    verify them."""
+    verify them. Nothing verified gives 1: an affordance with no verified point is not verified."""
     n_s, n_r = int(np.sum(S)), int(np.sum(reachable))
-    return n_r / (n_s + n_r + eps)
+    return n_r / (n_s + n_r + eps) if n_s else 1.0
+
+
+def occluded_against_model(points: np.ndarray, frames: Sequence[Observation], occluders, cfg: PlannerConfig
+                           ) -> np.ndarray:
+    """(N,) bool: points (N, 3) that an acquired frame should have seen under the model (visible from
+    its pose through ``occluders``, the RayScene of B_t and the hypothesis' mesh) but whose pixel shows
+    a surface more than ε_d in front of them. Like a point the camera saw past, the depth there
+    contradicts the hypothesis, so no later view verifies it under that hypothesis."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    out = np.zeros(len(p), bool)
+    for f in frames:
+        r = depth_residual(p, f)
+        with np.errstate(invalid="ignore"):
+            idx = np.flatnonzero(~out & (r > cfg.eps_d))
+        if len(idx):
+            vis = visible_from_views(p[idx], f.T_base_cam[None], f.K, f.shape, occluders, cfg.visibility_tol,
+                                     cfg.near, cfg.far)[0]
+            out[idx[vis]] = True
+    return out
 
 
 def expected_verification_gain(w: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -293,9 +312,14 @@ class ViewPlanner(ViewPolicy):
         t0 = time.perf_counter()
         T_feas = cands[feas]
         counts, reachable = visible_unverified(hypotheses, U, boxes, T_feas, K_cam, shape, cfg)
-        if cfg.r_t_scope == "reachable":
-            seen_through = evidence[k_star][1]
-            dec.r_t = reachable_unverified_ratio(S[k_star], reachable[k_star] & ~seen_through, cfg.eps)
+        if cfg.r_t_scope in ("reachable", "consistent"):
+            refuted = evidence[k_star][1].copy()                   # seen through
+            if cfg.r_t_scope == "consistent":
+                u = np.flatnonzero(U[k_star] & ~refuted)
+                hyp = hypotheses[k_star]
+                refuted[u] = occluded_against_model(hyp.affordance_points[u], frames,
+                                                 build_occlusion_scene(boxes, hyp), cfg)
+            dec.r_t = reachable_unverified_ratio(S[k_star], reachable[k_star] & ~refuted, cfg.eps)
             dec.verified = dec.verified or should_terminate(dec.r_t, H, t, cfg) == (True, REASON_VERIFIED)
             if dec.verified and stop_on_verified:
                 timings["view_scoring"] = time.perf_counter() - t0
