@@ -1,7 +1,7 @@
 """Benchmark: does a view change verify the share of the affordance that the planner predicted?
 
 Run: .venv/bin/python benchmarks/bench_verification_gain.py --tasks mug-pour,knife-cut,scissors-cut --seeds 0-9 \
-        [--set planner.r_t_scope=reachable] [--scene-cache DIR]
+        [--set planner.r_t_scope=reachable] [--scene-cache DIR] [--md FILE.md]
 
 For each scene, ATAP's closed loop runs to its grasp decision (nothing executed). At every view change t → t+1
 the script compares
@@ -10,7 +10,7 @@ the script compares
     (|z_proj − D| ≤ ε_d) and no earlier frame had;
 and splits the points that stay unverified by what the new frame measured at their pixel: a surface more
 than ε_d in front ("behind a surface"; "within 2 cm" of it), seen through (z_proj < D − ε_d), or no valid
-pixel. Prints one line per task with the means. Reads no ground truth: it uses only the session's own
+pixel. Prints one line per task with the means (``--md`` also writes them, fenced, for the README). Reads no ground truth: it uses only the session's own
 snapshots; dev seeds only (it exists to understand the stop rule).
 """
 
@@ -61,17 +61,24 @@ def main() -> None:
     ap.add_argument("--seeds", type=_seeds, default=_seeds("0-9"))
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     ap.add_argument("--scene-cache", default=None, metavar="DIR", help="reuse a benchmark's scene cache")
+    ap.add_argument("--md", default=None, metavar="FILE.md", help="also write the lines to this markdown file")
     a = ap.parse_args()
     config, _ = load_study_config(None, a.set)
-    print(f"# r_t_scope={config.planner.r_t_scope}; shares of |A^(k*)|, means over view changes")
+    lines = [f"r_t_scope={config.planner.r_t_scope}, seeds {a.seeds[0]}-{a.seeds[-1]}; shares of |A^(k*)|, "
+             "means over view changes"]
+    print(lines[0], flush=True)
     for task in a.tasks.split(","):
         rows = [r for seed in a.seeds for r in view_changes(task, seed, config, a.scene_cache)]
         m = {k: np.mean([r[k] for r in rows]) if rows else float("nan") for k in
              ("predicted", "realised", "unverified", "behind", "behind_2cm", "through", "no_pixel")}
-        print(f"{task}: {len(rows)} view changes; verified by the view: predicted {m['predicted']:.2f}, realised "
-              f"{m['realised']:.2f}; still unverified {m['unverified']:.2f} = behind a surface {m['behind']:.2f} "
-              f"(within 2 cm {m['behind_2cm']:.2f}) + seen through {m['through']:.2f} + no pixel {m['no_pixel']:.2f}",
-              flush=True)
+        lines.append(f"{task}: {len(rows)} view changes; verified by the view: predicted {m['predicted']:.2f}, "
+                     f"realised {m['realised']:.2f}; still unverified {m['unverified']:.2f} = behind a surface "
+                     f"{m['behind']:.2f} (within 2 cm {m['behind_2cm']:.2f}) + seen through {m['through']:.2f} "
+                     f"+ no pixel {m['no_pixel']:.2f}")
+        print(lines[-1], flush=True)
+    if a.md:
+        with open(a.md, "w") as f:
+            f.write("```\n" + "\n".join(lines) + "\n```\n")
 
 
 if __name__ == "__main__":

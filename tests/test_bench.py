@@ -128,9 +128,11 @@ def test_run_order_keeps_the_episodes_in_flight_on_different_scenes():
 def test_splits_are_disjoint_dev_and_held_out_test_seeds():
     from atap.cli import SPLITS, _seeds
 
-    dev, test, test2 = (set(_seeds(SPLITS[k])) for k in ("dev", "test", "test2"))
-    assert dev == set(range(100)) and test == set(range(1000, 1100)) and test2 == set(range(1100, 1200))
-    assert not dev & test and not dev & test2 and not test & test2
+    splits = {k: set(_seeds(v)) for k, v in SPLITS.items()}
+    assert splits["dev"] == set(range(100)) and splits["test"] == set(range(1000, 1100))
+    assert splits["test2"] == set(range(1100, 1200)) and splits["test3"] == set(range(1200, 1300))
+    names = sorted(splits)
+    assert all(not splits[a] & splits[b] for i, a in enumerate(names) for b in names[i + 1:])
 
 
 def test_objects_file_is_part_of_the_key(tmp_path):
