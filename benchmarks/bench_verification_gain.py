@@ -10,8 +10,9 @@ the script compares
     (|z_proj − D| ≤ ε_d) and no earlier frame had;
 and splits the points that stay unverified by what the new frame measured at their pixel: a surface more
 than ε_d in front ("behind a surface"; "within 2 cm" of it), seen through (z_proj < D − ε_d), or no valid
-pixel. Prints one line per task with the means (``--md`` also writes them, fenced, for the README). Reads no ground truth: it uses only the session's own
-snapshots; dev seeds only (it exists to understand the stop rule).
+pixel. Prints one line per task with the means (``--md`` also writes them, fenced, for the README).
+Reads no ground truth: it uses only the session's own snapshots; dev seeds only (it exists to
+understand the stop rule).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 from atap.cli import _seeds
 from atap.eval.bench import load_study_config
 from atap.episode.sim_episode import run_session_in_world
-from atap.planning.verification import depth_residual
+from atap.planning.verification import depth_evidence, depth_residual
 from atap.sim.scenes import TASKS, sample_scene
 
 
@@ -41,10 +42,8 @@ def view_changes(task: str, seed: int, config, cache_dir: str | None) -> list[di
             continue
         j = int(np.flatnonzero(s.views.feasible == s.views.chosen)[0])
         A = s1.hypotheses[s1.k_star].affordance
-        old = np.zeros(len(A), bool)
+        old = depth_evidence(A, frames[:t + 1], eps)[0]                # verified by an earlier frame
         with np.errstate(invalid="ignore"):
-            for f in frames[:t + 1]:
-                old |= np.abs(depth_residual(A, f)) <= eps
             r = depth_residual(A, frames[t + 1])
             new, front, through = np.abs(r) <= eps, r > eps, r < -eps
         still = ~old & ~new

@@ -20,7 +20,7 @@ from atap.planning.config import PlannerConfig, PlanningInputError
 from atap.planning.policy import PlanContext, PlanDecision, ViewPolicy
 from atap.planning.termination import REASON_VERIFIED, should_terminate, unverified_ratio
 from atap.planning.verification import depth_evidence, depth_residual
-from atap.planning.visibility import build_occlusion_scene, visible_from_views
+from atap.planning.visibility import build_occlusion_scene, visible, visible_from_views
 
 
 # ----------------------------------------------------------------------------------------------
@@ -111,9 +111,8 @@ def occluded_against_model(points: np.ndarray, frames: Sequence[Observation], oc
         with np.errstate(invalid="ignore"):
             idx = np.flatnonzero(~out & (r > cfg.eps_d))
         if len(idx):
-            vis = visible_from_views(p[idx], f.T_base_cam[None], f.K, f.shape, occluders, cfg.visibility_tol,
-                                     cfg.near, cfg.far)[0]
-            out[idx[vis]] = True
+            seen = visible(p[idx], f.T_base_cam, f.K, f.shape, occluders, cfg.visibility_tol, cfg.near, cfg.far)
+            out[idx[seen]] = True
     return out
 
 
