@@ -185,6 +185,27 @@ def test_issue_targets_measured_from_rows(tmp_path):
     assert "**missed**" in text and "not measured" in text
 
 
+def test_scene_by_scene_comparison_counts_discordant_scenes(tmp_path):
+    """targets.md pairs methods on their common scenes: only the scenes one of them solved count, and
+    the McNemar p is small only when those go one way; the headroom is what recon-nbv leaves."""
+    from atap.eval.targets import paired_fgs, write_targets
+
+    rows = []
+    for seed in range(12):
+        rows.append(_row("mug-pour", seed, "atap", fgs=seed != 0, o_aff=0.5, episode_s=1.0))
+        rows.append(_row("mug-pour", seed, "recon-nbv", fgs=seed in (0, 1, 2), o_aff=0.5, episode_s=1.0))
+    rows.append(_row("mug-pour", 12, "atap", fgs=True, o_aff=0.5, episode_s=1.0))   # no recon-nbv row: not paired
+    (tmp_path / RESULTS_FILE).write_text("\n".join(dumps_row(r) for r in rows) + "\n")
+    p = paired_fgs(load_rows(tmp_path), "atap", "recon-nbv")
+    assert (p.n, p.both, p.a_only, p.b_only) == (12, 2, 9, 1)
+    assert p.p < 0.05
+    even = paired_fgs(load_rows(tmp_path), "atap", "atap")
+    assert (even.a_only, even.b_only, even.p) == (0, 0, 1.0)
+    text = write_targets(load_rows(tmp_path), tmp_path, tmp_path)[0].read_text()
+    assert "| `atap` vs `recon-nbv` | 12 | 2 | 9 | 1 | +66.7 | 0.02 |" in text
+    assert "average FGS is 25.0 %" in text and "+10 points needs 35.0 %" in text
+
+
 def test_scene_rejections_counted_once_per_scene(tmp_path):
     """targets.md lists the sampler's rejected draws per task, each scene counted once (not per method)."""
     from atap.eval.targets import scene_rejections, write_targets

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from scipy.stats import binomtest
+
 from atap.eval.report import (BINS, _header, _md_table, _median, ablation_high_occlusion, is_scene_error, table_i,
                               task_order)
 
@@ -71,6 +73,60 @@ def scene_rejections(rows: list[dict]) -> dict[str, tuple[int, dict[str, int]]]:
                     counts[k] = counts.get(k, 0) + int(v)
         out[task] = (sum(t == task for t, _ in scenes), dict(sorted(counts.items())))
     return out
+
+
+#: (method, compared with) pairs of the scene-by-scene section, when both are in the rows.
+PAIRS = (("atap", "recon-nbv"), ("atap", "atap-single-hyp"), ("atap", "atap-observed-grasp"),
+         ("atap", "atap-grasp-aware"), ("atap", "oracle-nbv"))
+
+
+@dataclass(frozen=True)
+class Paired:
+    """FGS of methods a and b on the n scenes (task, seed) both ran without error.
+
+    p: two-sided exact McNemar p-value (binomial test on the discordant scenes, 1.0 when none).
+    """
+
+    a: str
+    b: str
+    n: int
+    both: int
+    a_only: int
+    b_only: int
+    p: float
+
+
+def paired_fgs(rows: list[dict], a: str, b: str) -> Paired | None:
+    """Scene-by-scene FGS of variants a and b (None when they share no scene)."""
+    fgs = {v: {(r["task"], r["seed"]): bool(r.get("fgs")) for r in rows
+               if r["variant"] == v and r.get("status") == "ok"} for v in (a, b)}
+    common = sorted(set(fgs[a]) & set(fgs[b]))
+    if not common:
+        return None
+    a_only = sum(fgs[a][k] and not fgs[b][k] for k in common)
+    b_only = sum(fgs[b][k] and not fgs[a][k] for k in common)
+    both = sum(fgs[a][k] and fgs[b][k] for k in common)
+    p = binomtest(min(a_only, b_only), a_only + b_only, 0.5).pvalue if a_only + b_only else 1.0
+    return Paired(a, b, len(common), both, a_only, b_only, float(p))
+
+
+def paired_section(rows: list[dict]) -> list[str]:
+    """Markdown lines: the PAIRS scene by scene, and how far above `recon-nbv` any method could get."""
+    pairs = [p for a, b in PAIRS for p in [paired_fgs(rows, a, b)] if p is not None]
+    if not pairs:
+        return []
+    body = [[f"`{p.a}` vs `{p.b}`", str(p.n), str(p.both), str(p.a_only), str(p.b_only),
+             f"{100 * (p.a_only - p.b_only) / p.n:+.1f}", f"{p.p:.2f}"] for p in pairs]
+    md = ["\n## Scene by scene\n",
+          "FGS of two methods on the scenes both ran without error: the scenes only one of them solved decide "
+          "the difference; p is the exact two-sided McNemar test on them (a small p: unlikely to be chance).\n",
+          _md_table(["methods", "scenes", "both", "first only", "second only", "difference (points)", "p"], body)]
+    recon = {e["variant"]: e for e in table_i(rows)}.get("recon-nbv")
+    if recon:
+        solved = recon["average"]["fgs"]
+        md.append(f"\nHeadroom: `recon-nbv`'s average FGS is {_pct(solved)}, so no method can be more than "
+                  f"{100 * (1 - solved):.1f} points above it on these scenes; +10 points needs {_pct(solved + 0.10)}.\n")
+    return md
 
 
 def issue_targets(rows: list[dict]) -> list[Target]:
@@ -147,6 +203,7 @@ def write_targets(rows: list[dict], out: Path, results_dir) -> list[Path]:
           _md_table(["task", "scenes", "rejected draws by reason"],
                     [[t, str(n), ", ".join(f"{k} {v}" for k, v in c.items()) or "none"]
                      for t, (n, c) in scene_rejections(rows).items()])]
+    md[5:5] = paired_section(rows)
     p = out / "targets.md"
     p.write_text("\n".join(md))
     return [p]
