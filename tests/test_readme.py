@@ -1,9 +1,12 @@
-"""Every generated result block in the README equals the report file it names (scripts/update_readme.py)."""
+"""Every generated result block in the README and docs/results/history.md equals the report file it names
+(scripts/update_readme.py)."""
 
 from __future__ import annotations
 
 import importlib.util
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -15,12 +18,14 @@ def _tool():
     return mod
 
 
-def test_readme_blocks_match_the_report_files():
+@pytest.mark.parametrize("doc", ["README.md", "docs/results/history.md"])
+def test_readme_blocks_match_the_report_files(doc):
     tool = _tool()
-    text = (ROOT / "README.md").read_text()
+    assert doc in tool.DOCS
+    text = (ROOT / doc).read_text()
     blocks = tool.BLOCK.findall(text)
-    assert blocks, "the README has no generated result block"
-    assert tool.render(text) == text, "README result blocks are stale: run scripts/update_readme.py"
+    assert blocks, f"{doc} has no generated result block"
+    assert tool.render(text) == text, f"{doc} result blocks are stale: run scripts/update_readme.py"
 
 
 def test_a_changed_figure_is_detected(tmp_path):
@@ -37,3 +42,4 @@ def test_main_part_stops_before_the_first_section(tmp_path, monkeypatch):
     monkeypatch.setattr(tool, "ROOT", tmp_path)
     assert tool.generated("t.md#main") == "rows\n\n| a |\n"
     assert "| paper |" in tool.generated("t.md")
+    assert "#### The paper's Table I" in tool.generated("t.md")       # nested under the embedding section
