@@ -65,7 +65,7 @@ def test_view_term_turns_the_camera_to_the_unobserved_contacts():
     assert dec.scores["total"].max() == 0.5
 
 
-def test_atap_grasp_aware_is_atap_with_the_option_on():
-    cfg = effective_config("atap-grasp-aware", ATAPConfig())
-    assert cfg.grasp_aware_verification and not ATAPConfig().grasp_aware_verification
-    assert cfg.replace(grasp_aware_verification=False) == ATAPConfig()
+def test_grasp_aware_verification_is_on_in_atap_and_off_in_its_ablation():
+    cfg = effective_config("atap-no-grasp-aware", ATAPConfig())
+    assert ATAPConfig().grasp_aware_verification and not cfg.grasp_aware_verification
+    assert cfg.replace(grasp_aware_verification=True) == ATAPConfig() == effective_config("atap", ATAPConfig())

@@ -69,11 +69,12 @@ class ATAPConfig(DictConfig):
     imagination in the grasp (grasp_completion_radius > 0)."""
     hypothesis_grasp_beta: float = 0.5
     """β: weight of the spread of q_k over the hypotheses subtracted from their weighted mean in q_H."""
-    grasp_aware_verification: bool = False
-    """Grasp-aware verification (``atap.episode.grasp_aware``, method ``atap-grasp-aware``): each step
-    proposes grasps on A_ver; the loop stops on "verified" only once one of the top on-affordance
-    candidates has every contact observed, and the views gain ``grasp_aware_weight`` × the share of
-    the unobserved contacts they would see."""
+    grasp_aware_verification: bool = True
+    """Grasp-aware verification (``atap.episode.grasp_aware``; on in ``atap``, off in the ablation
+    ``atap-no-grasp-aware``): each step proposes grasps on A_ver; the loop stops on "verified" only once
+    one of the top on-affordance candidates has every contact observed, and the views gain
+    ``grasp_aware_weight`` × the share of the unobserved contacts they would see. It applies to the
+    policies built on ATAP's ViewPlanner (``atap`` and its ablations, ``random-nbv``)."""
     grasp_aware_weight: float = 0.5
     """Weight of the contact-visibility term added to the NBV score with grasp-aware verification."""
     grasp_aware_top: int = 5

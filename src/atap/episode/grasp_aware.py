@@ -13,7 +13,7 @@ proposes grasps on A_ver at every step and
   best hypothesis' mesh (Arruda et al. 2016: views that reconstruct the planned contacts;
   Gualtieri & Platt: looking at the grasp).
 
-The budget T still bounds the loop. Method ``atap-grasp-aware`` runs ATAP with it on.
+The budget T still bounds the loop. It is on in ``atap``; method ``atap-no-grasp-aware`` runs ATAP with it off.
 """
 
 from __future__ import annotations

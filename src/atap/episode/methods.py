@@ -99,11 +99,11 @@ def _observed_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
     return ATAP(effective_config("atap-observed-grasp", config), robot=robot)
 
 
-def _grasp_aware(config: ATAPConfig, robot, world, scene) -> ATAP:
-    """Variant "grasp-aware verification": ATAP, but the loop stops on "verified" only once a top
-    on-affordance grasp has every contact observed, and views also score the unobserved contacts of
-    those grasps (``grasp_aware_verification=True``, :mod:`atap.episode.grasp_aware`)."""
-    return ATAP(effective_config("atap-grasp-aware", config), robot=robot)
+def _no_grasp_aware(config: ATAPConfig, robot, world, scene) -> ATAP:
+    """Ablation "w/o grasp-aware verification": ATAP with the paper's stop rule alone (stop once the
+    affordance is verified, whatever the grasp on it rests on) and views scored without the unobserved
+    contacts of the top on-affordance grasps (``grasp_aware_verification=False``)."""
+    return ATAP(effective_config("atap-no-grasp-aware", config), robot=robot)
 
 
 def _gt_grasp(config: ATAPConfig, robot, world, scene) -> ATAP:
@@ -123,7 +123,7 @@ METHODS: dict[str, Callable] = {
     "random-nbv": _random,
     "oracle-nbv": _oracle,
     "atap-observed-grasp": _observed_grasp,
-    "atap-grasp-aware": _grasp_aware,
+    "atap-no-grasp-aware": _no_grasp_aware,
     "gt-grasp": _gt_grasp,
 }  #: method id -> builder(config, robot, world, scene) -> ATAP
 
@@ -155,8 +155,8 @@ def effective_config(method: str, config: ATAPConfig) -> ATAPConfig:
         return _with_T(config, 0)
     if method == "atap-observed-grasp":
         return config.replace(grasp_completion_radius=0.0, hypothesis_grasp_weight=0.0)
-    if method == "atap-grasp-aware":
-        return config.replace(grasp_aware_verification=True)
+    if method == "atap-no-grasp-aware":
+        return config.replace(grasp_aware_verification=False)
     if method == "atap-single-hyp":
         return config.replace(perception=replace(config.perception,
                                                  registration=replace(config.perception.registration, K=1)))

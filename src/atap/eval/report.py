@@ -39,12 +39,13 @@ from atap.eval.results import RESULTS_FILE, code_label, read_results, read_runs
 Z95 = 1.959963984540054
 TASK_ORDER = ("mug-pour", "knife-cut", "scissors-cut")
 METHOD_ORDER = ("fixed-view", "recon-nbv", "semantic-nbv", "atap-no-active", "atap-single-hyp", "atap",
-                "atap-observed-grasp", "atap-grasp-aware", "oracle-nbv", "gt-grasp", "random-nbv")
+                "atap-observed-grasp", "atap-no-grasp-aware", "atap-grasp-aware", "oracle-nbv", "gt-grasp", "random-nbv")
 FAILURE_STAGES = ("target_localisation", "affordance_prediction", "grasp_selection", "grasp_execution")
 STAGE_LABELS = {"target_localisation": "target localisation", "affordance_prediction": "affordance prediction",
                 "grasp_selection": "grasp selection", "grasp_execution": "grasp execution"}
 BINS = ("low", "moderate", "high")
-ABLATION_METHODS = ("atap", "atap-single-hyp", "atap-no-active", "atap-observed-grasp", "atap-grasp-aware")
+ABLATION_METHODS = ("atap", "atap-single-hyp", "atap-no-active", "atap-observed-grasp", "atap-no-grasp-aware",
+                    "atap-grasp-aware")      # atap-grasp-aware: rows from before grasp-aware verification was on in atap
 
 RULES = ("Counting: rows whose scene could not be built are excluded (listed as scene errors); episodes that "
          "raised or lost their worker after retries count as failures (GS = FGS = 0) and are included in n and "

@@ -77,7 +77,8 @@ def scene_rejections(rows: list[dict]) -> dict[str, tuple[int, dict[str, int]]]:
 
 #: (method, compared with) pairs of the scene-by-scene section, when both are in the rows.
 PAIRS = (("atap", "recon-nbv"), ("atap", "atap-single-hyp"), ("atap", "atap-observed-grasp"),
-         ("atap", "atap-grasp-aware"), ("atap", "oracle-nbv"))
+         ("atap", "atap-no-grasp-aware"), ("atap", "atap-grasp-aware"), ("atap", "oracle-nbv"))
+#: ("atap-grasp-aware": the rows of runs before grasp-aware verification was on in ``atap``.)
 
 
 @dataclass(frozen=True)
