@@ -4,7 +4,8 @@ Each target is (what, measured, threshold, met). A target whose methods are not 
 listed as "not measured". Rates are the report's Table I rates (:func:`atap.eval.report.table_i`);
 the high-occlusion comparison is paired on the scenes both methods have; the grasp-stage time is
 the median over ``atap`` episodes of ``stage.grasp_generation + stage.grasp_ranking`` (ranking
-includes the robot's feasibility checks).
+includes the robot's feasibility checks). A scene-by-scene section pairs ``atap`` with the other
+methods (:func:`paired_fgs`, exact McNemar test) and states the headroom ``recon-nbv`` leaves.
 """
 
 from __future__ import annotations
@@ -195,6 +196,7 @@ def write_targets(rows: list[dict], out: Path, results_dir) -> list[Path]:
           f"(the header above gives their number). {HOW}\n",
           _md_table(["target", "measured", "threshold", "verdict"], body),
           f"\n{n_met} of {n_measured} measured targets met.\n",
+          *paired_section(rows),
           "## Scene rejections (what the world could not offer)\n",
           "Draws the scene sampler threw away before each accepted scene, by reason, summed over the scenes "
           "above. `gt_grasp_*`: no GT grasp gave GS and FGS in its trial executions, named by the first "
@@ -204,7 +206,6 @@ def write_targets(rows: list[dict], out: Path, results_dir) -> list[Path]:
           _md_table(["task", "scenes", "rejected draws by reason"],
                     [[t, str(n), ", ".join(f"{k} {v}" for k, v in c.items()) or "none"]
                      for t, (n, c) in scene_rejections(rows).items()])]
-    md[5:5] = paired_section(rows)
     p = out / "targets.md"
     p.write_text("\n".join(md))
     return [p]
