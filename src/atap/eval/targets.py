@@ -76,10 +76,10 @@ def scene_rejections(rows: list[dict]) -> dict[str, tuple[int, dict[str, int]]]:
     return out
 
 
-#: (method, compared with) pairs of the scene-by-scene section, when both are in the rows.
+#: (method, compared with) pairs of the scene-by-scene section, when both are in the rows
+#: ("atap-grasp-aware": rows of the runs before grasp-aware verification was on in ``atap``).
 PAIRS = (("atap", "recon-nbv"), ("atap", "atap-single-hyp"), ("atap", "atap-observed-grasp"),
          ("atap", "atap-no-grasp-aware"), ("atap", "atap-grasp-aware"), ("atap", "oracle-nbv"))
-#: ("atap-grasp-aware": the rows of runs before grasp-aware verification was on in ``atap``.)
 
 
 @dataclass(frozen=True)
