@@ -99,9 +99,10 @@ def _csv(text: str) -> list[str]:
 #: The scene splits: dev seeds for tuning and every development figure; test seeds only for the final
 #: reported table, run once with the parameters frozen (the paper: "all parameters are fixed before
 #: evaluation"). Each world takes test seeds no earlier run used; "test2" (declared 2026-12-17, before
-#: any run read it) continues "test" once its seeds are spent, and "test3" (declared 2026-12-17, before
-#: any run read it) continues "test2".
-SPLITS = {"dev": "0-99", "test": "1000-1099", "test2": "1100-1199", "test3": "1200-1299"}
+#: any run read it) continues "test" once its seeds are spent, "test3" (declared 2026-12-17, before
+#: any run read it) continues "test2", and "test4" (declared 2026-12-18, before any run read it)
+#: continues "test3".
+SPLITS = {"dev": "0-99", "test": "1000-1099", "test2": "1100-1199", "test3": "1200-1299", "test4": "1300-1399"}
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -192,8 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated task ids (default: all three)")
     s.add_argument("--seeds", type=_seeds, default=None, help="e.g. 0-9 or 1,5,7 (default: the --split's seeds)")
     s.add_argument("--split", choices=sorted(SPLITS), default=None,
-                   help="dev = seeds 0-99 (default; tuning), test = seeds 1000-1099, test2 = 1100-1199 and "
-                        "test3 = 1200-1299 (final tables, frozen parameters)")
+                   help="dev = seeds 0-99 (default; tuning), test = seeds 1000-1099, test2 = 1100-1199, "
+                        "test3 = 1200-1299 and test4 = 1300-1399 (final tables, frozen parameters)")
     s.add_argument("--methods", type=_csv, default=None, help="comma-separated method ids (default: all registered)")
     s.add_argument("--out", required=True, help="results directory, e.g. results/NAME")
     s.add_argument("--workers", type=int, default=None, help="parallel episodes (default: CPU count)")
