@@ -98,10 +98,9 @@ def _csv(text: str) -> list[str]:
 
 #: The scene splits: dev seeds for tuning and every development figure; test seeds only for the final
 #: reported table, run once with the parameters frozen (the paper: "all parameters are fixed before
-#: evaluation"). Each world takes test seeds no earlier run used; "test2" (declared 2026-12-17, before
-#: any run read it) continues "test" once its seeds are spent, "test3" (declared 2026-12-17, before
-#: any run read it) continues "test2", and "test4" (declared 2026-12-18, before any run read it)
-#: continues "test3".
+#: evaluation"). Each world takes test seeds no earlier run used; each later split continues the one
+#: before once its seeds are spent, declared before any run read it ("test2" and "test3" 2026-12-17,
+#: "test4" 2026-12-18).
 SPLITS = {"dev": "0-99", "test": "1000-1099", "test2": "1100-1199", "test3": "1200-1299", "test4": "1300-1399"}
 
 
@@ -193,8 +192,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated task ids (default: all three)")
     s.add_argument("--seeds", type=_seeds, default=None, help="e.g. 0-9 or 1,5,7 (default: the --split's seeds)")
     s.add_argument("--split", choices=sorted(SPLITS), default=None,
-                   help="dev = seeds 0-99 (default; tuning), test = seeds 1000-1099, test2 = 1100-1199, "
-                        "test3 = 1200-1299 and test4 = 1300-1399 (final tables, frozen parameters)")
+                   help=f"dev = seeds {SPLITS['dev']} (default; tuning); "
+                        + ", ".join(f"{k} = {v}" for k, v in SPLITS.items() if k != "dev")
+                        + " (final tables, frozen parameters)")
     s.add_argument("--methods", type=_csv, default=None, help="comma-separated method ids (default: all registered)")
     s.add_argument("--out", required=True, help="results directory, e.g. results/NAME")
     s.add_argument("--workers", type=int, default=None, help="parallel episodes (default: CPU count)")
