@@ -8,7 +8,7 @@ For each scene the method's closed loop runs to its grasp decision (nothing exec
 stage is re-run on the final perception state (``Session.grasp_candidates``), the first ``--top``
 feasible candidates in ranking order are kept, and each is executed from the same saved simulator
 state. Every execution is one JSON row: its rank, the generator's terms (section width, q_known,
-q_support, q_head, q_narrow, depth along the approach, approach tilt from vertical) and GT
+q_support, q_head, q_narrow, overlap, depth along the approach, approach tilt from vertical) and GT
 diagnostics of the pose (evaluation only, read after the decision: the true section of the target
 between the finger pads, the part's overlap with the pad length, the pad centre's offset from it).
 At the end it prints the success rate per feature tercile, which says which features predict
@@ -34,7 +34,7 @@ from atap.sim.grasp_exec import execute_grasp
 from atap.sim.scenes import sample_scene
 
 FEATURES = ("rank", "width", "section_gt", "overlap_gt", "offset_gt", "tilt_deg", "closing_z", "q_known", "q_support",
-            "q_head", "q_narrow", "n_support", "depth_gt", "cone_gt_deg", "q_antipodal", "s_generator", "q_H", "Q")
+            "q_head", "q_narrow", "n_support", "overlap", "depth_gt", "cone_gt_deg", "q_antipodal", "s_generator", "q_H", "Q")
 
 
 def target_surface(world, target_id: int, n: int = 20000, seed: int = 0) -> tuple[trimesh.Trimesh, np.ndarray]:

@@ -154,6 +154,32 @@ def test_box_handle_seen_on_both_walls_closes_square_to_them():
     assert oblique and max(g.info["q_antipodal"] for g in oblique) < best.info["q_antipodal"]
 
 
+def test_overlap_is_the_parts_extent_along_the_approach_between_the_fingers():
+    """overlap: how far the part fills the fingers along the approach, from the points between them. It
+    never exceeds the true part's extent there, a 15 mm tall handle gives more than a 4 mm tall strip, and
+    q_overlap saturates at overlap_ref."""
+    hand = SingleViewGraspGenerator().hand
+
+    def overlaps(height):
+        box = trimesh.creation.box([0.10, 0.015, height])
+        box.apply_translation([0.45, 0.0, 0.02 + height / 2])        # raised: the hand clears the table
+        grasps, _ = _generate(box, orbit_pose(np.array([0.45, 0.0, 0.0]), 0.3, np.deg2rad(50), 0.4),
+                              table_height=-1.0)
+        assert grasps
+        P, _ = trimesh.sample.sample_surface(box, 20000, seed=0)
+        out = []
+        for g in grasps:
+            x, y, z = ((P - g.T_base_grasp[:3, 3]) @ g.T_base_grasp[:3, :3]).T
+            slab = ((np.abs(x) <= hand.finger_width / 2) & (np.abs(y) <= g.width / 2)
+                    & (z >= -hand.finger_length) & (z <= hand.tip_extension))
+            assert g.info["overlap"] <= np.ptp(z[slab]) + 0.003, "overlap beyond the true part's extent"
+            assert g.info["q_overlap"] == pytest.approx(min(1.0, g.info["overlap"] / SingleViewConfig().overlap_ref))
+            out.append(g.info["overlap"])
+        return max(out)
+
+    assert overlaps(0.004) < overlaps(0.015)
+
+
 def test_local_azimuth_frame_follows_a_yawed_handle():
     """azimuth_frame="local": the approaches start from the handle's own axis (GPD's local frame), so one
     near-horizontal approach runs along a handle yawed 30°, which the world frame misses; the

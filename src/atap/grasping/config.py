@@ -231,9 +231,12 @@ class SingleViewConfig(DictConfig):
     """Reject grasps whose finger volume is unknown (neither observed free nor occupied) above this share."""
     support_points_ref: int = 15
     """Target points between the fingers at which the support term saturates."""
-    quality_weights: tuple[float, float, float, float, float] = (0.2, 0.15, 0.1, 0.15, 0.4)
+    overlap_ref: float = 0.018
+    """Extent (m) of the part along the approach between the fingers at which the overlap term saturates:
+    the part fills the fingertip pad (2 × ``PandaHandGeometry.tip_extension``)."""
+    quality_weights: tuple[float, float, float, float, float, float] = (0.2, 0.15, 0.1, 0.15, 0.4, 0.0)
     """Weights (known-free finger volume, support, head-on approach, narrowest closing axis, contact faces
-    square to the closing axis) of s; sum 1."""
+    square to the closing axis, overlap with the pad) of s; sum 1."""
     collision_checks_per_seed: int = 12
     """Per seed, only the cuts with the best head-on + narrowest-axis score go to the (costly) collision
     and free-space tests."""
@@ -260,7 +263,7 @@ class SingleViewConfig(DictConfig):
 
     def __post_init__(self) -> None:
         for name in ("normal_radius", "focus_radius", "bin_size", "gap", "max_opening", "free_eps",
-                     "scene_crop_radius", "local_frame_radius", "contact_band"):
+                     "scene_crop_radius", "local_frame_radius", "contact_band", "overlap_ref"):
             _positive(name, getattr(self, name))
         for name in ("voxel_size", "width_margin", "min_section", "collision_padding", "approach_clearance",
                      "imagined_contact_penalty",
@@ -282,6 +285,6 @@ class SingleViewConfig(DictConfig):
                           ("min_target_points", 2), ("chunk_elements", 1000)):
             _int_at_least(name, getattr(self, name), low)
         w = tuple(self.quality_weights)
-        if len(w) != 5 or any((not math.isfinite(float(v))) or v < 0 for v in w) or abs(sum(w) - 1.0) > 1e-6:
-            raise ConfigError(f"quality_weights={self.quality_weights!r}: need 5 non-negative weights (known, "
-                              "support, head, narrow, antipodal) summing to 1")
+        if len(w) != 6 or any((not math.isfinite(float(v))) or v < 0 for v in w) or abs(sum(w) - 1.0) > 1e-6:
+            raise ConfigError(f"quality_weights={self.quality_weights!r}: need 6 non-negative weights (known, "
+                              "support, head, narrow, antipodal, overlap) summing to 1")

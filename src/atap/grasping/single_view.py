@@ -18,8 +18,10 @@ anchored at one observed (or imagined) target point, its *seed* p with outward n
    and above ``max_unknown`` the grasp is rejected. Without frames everything unobserved is unknown.
 
 Quality s ∈ [0, 1] (the paper's s_AG slot):
-    s = w_k·q_known + w_s·q_sup + w_a·q_head + w_n·q_narrow + w_p·q_antipodal
+    s = w_k·q_known + w_s·q_sup + w_a·q_head + w_n·q_narrow + w_p·q_antipodal + w_o·q_overlap
     q_known = share of finger samples seen free; q_sup = min(1, n_closing / support_points_ref);
+    q_overlap = min(1, overlap / overlap_ref), overlap = the extent along the approach of the target
+    points in the closing run (how far the part fills the fingers; weight 0 by default, recorded);
     minus ``imagined_contact_penalty`` per contact on an imagined (unobserved) point;
     q_head = |a · n| (head-on approach); q_narrow = the narrowest section over the closing angles of the
     grasp's (seed, approach, depth) / its own section (1 across the part, < 1 for oblique cuts), the
@@ -334,7 +336,7 @@ class SingleViewGraspGenerator:
         half = cfg.max_opening / 2 + cfg.bin_size
         R = np.stack([np.cross(b, a), b, a], axis=2).astype(np.float32)            # (G, 3, 3): columns x, y, z
         o_loc = np.einsum("gk,gkj->gj", origin0.astype(np.float32), R)              # origin in grasp axes
-        res = {k: [] for k in ("g", "shift", "w", "nsup", "c1", "c2", "imag", "anti")}
+        res = {k: [] for k in ("g", "shift", "w", "nsup", "ovl", "c1", "c2", "imag", "anti")}
         stats = dict(no_section=0, too_wide=0, collision=0)
         Pt = C[:nt]
         # stage 1, target points only: the cross-section (batched GEMM for grasp-frame coordinates)
@@ -380,6 +382,7 @@ class SingleViewGraspGenerator:
             yh = np.where(inrun, yt, -np.inf).argmax(axis=0)
             res["g"].append(g[sel]); res["shift"].append(yc[sel]); res["w"].append(w[sel])
             res["nsup"].append(inrun.sum(axis=0)); res["c1"].append(C[yl]); res["c2"].append(C[yh])
+            res["ovl"].append(np.where(inrun, zt, -np.inf).max(axis=0) - np.where(inrun, zt, np.inf).min(axis=0))
             res["imag"].append((yl >= n_obs).astype(int) + (yh >= n_obs))
             res["anti"].append(contact_alignment(yt, inrun, lo, hi, normals, b[g[sel]], cfg.contact_band))
         info.update({f"n_{k}_rejected": v for k, v in stats.items()}, t_collision_s=time.perf_counter() - t0)
@@ -390,6 +393,7 @@ class SingleViewGraspGenerator:
             return None
         shift = np.concatenate(res["shift"]); width = np.concatenate(res["w"])
         nsup = np.concatenate(res["nsup"])
+        ovl = np.concatenate(res["ovl"])
         imag = np.concatenate(res["imag"])
         anti = np.concatenate(res["anti"])
         contacts = np.stack([np.concatenate(res["c1"]), np.concatenate(res["c2"])], axis=1).astype(float)
@@ -398,27 +402,31 @@ class SingleViewGraspGenerator:
         T = grasp_frames(origin, gb, ga)
         above = hand_min_height(T, width, hand, cfg.approach_clearance) >= cfg.table_height + cfg.table_margin
         info["n_table_rejected"] = int((~above).sum())
-        T, width, nsup, contacts, gsel, imag, anti = (T[above], width[above], nsup[above], contacts[above],
-                                                      gsel[above], imag[above], anti[above])
+        T, width, nsup, ovl, contacts, gsel, imag, anti = (T[above], width[above], nsup[above], ovl[above],
+                                                           contacts[above], gsel[above], imag[above], anti[above])
         if len(gsel) == 0:
             info["reason"] = "every collision-free grasp puts the hand below the table plane"
             return None
         known = self._known_free(T, width, frames)
         info["n_unknown_rejected"] = int((1 - known > cfg.max_unknown).sum())
         keep = 1 - known <= cfg.max_unknown
-        T, width, nsup, contacts, gsel, known, imag, anti = (T[keep], width[keep], nsup[keep], contacts[keep],
-                                                             gsel[keep], known[keep], imag[keep], anti[keep])
+        T, width, nsup, ovl, contacts, gsel, known, imag, anti = (T[keep], width[keep], nsup[keep], ovl[keep],
+                                                                  contacts[keep], gsel[keep], known[keep], imag[keep],
+                                                                  anti[keep])
         if len(gsel) == 0:
             info["reason"] = ("every collision-free grasp puts its fingers into unobserved space "
                               f"(> {cfg.max_unknown:.0%} unknown); observe the part's sides")
             return None
-        wk, ws, wa, wn, wp = cfg.quality_weights
+        wk, ws, wa, wn, wp, wo = cfg.quality_weights
         q_sup = np.minimum(1.0, nsup / cfg.support_points_ref)
+        q_overlap = np.minimum(1.0, ovl / cfg.overlap_ref)
         q_head = head[gsel]
         q_narrow = q_narrow[gsel]
-        s = wk * known + ws * q_sup + wa * q_head + wn * q_narrow + wp * anti - cfg.imagined_contact_penalty * imag
+        s = (wk * known + ws * q_sup + wa * q_head + wn * q_narrow + wp * anti + wo * q_overlap
+             - cfg.imagined_contact_penalty * imag)
         terms = {"q_known": known, "q_support": q_sup, "q_head": q_head, "q_narrow": q_narrow, "q_antipodal": anti,
-                 "n_support": nsup.astype(float), "imagined_contacts": imag.astype(float)}
+                 "q_overlap": q_overlap, "n_support": nsup.astype(float), "overlap": ovl.astype(float),
+                 "imagined_contacts": imag.astype(float)}
         return T, width, s, terms, contacts, seed_of[gsel]
 
     def _known_free(self, T: np.ndarray, width: np.ndarray, frames) -> np.ndarray:
