@@ -18,6 +18,7 @@ slips, misses and collisions. Dev seeds only: it reads GT and exists to tune on 
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import os
 from collections import defaultdict
@@ -146,7 +147,8 @@ def main() -> None:
     ap.add_argument("--md", default=None, metavar="FILE", help="with --summarise: write them as this markdown report")
     a = ap.parse_args()
     if a.summarise:
-        lines = tercile_lines([json.loads(line) for line in open(a.summarise)])
+        with (gzip.open if a.summarise.endswith(".gz") else open)(a.summarise, "rt") as fh:
+            lines = tercile_lines([json.loads(line) for line in fh if line.strip()])
         if a.md:
             write_report(lines, a.summarise, a.md)
         else:

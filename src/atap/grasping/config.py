@@ -237,6 +237,9 @@ class SingleViewConfig(DictConfig):
     quality_weights: tuple[float, float, float, float, float, float] = (0.2, 0.15, 0.1, 0.15, 0.4, 0.0)
     """Weights (known-free finger volume, support, head-on approach, narrowest closing axis, contact faces
     square to the closing axis, overlap with the pad) of s; sum 1."""
+    success_model: str = ""
+    """"" scores s as the weighted sum above; a packaged model name (``atap.grasping.success_model.MODELS_DIR``)
+    or a .json path scores s as that model's p(success) of the same terms (learned from dev executions)."""
     collision_checks_per_seed: int = 12
     """Per seed, only the cuts with the best head-on + narrowest-axis score go to the (costly) collision
     and free-space tests."""

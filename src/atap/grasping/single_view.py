@@ -30,6 +30,8 @@ Quality s ∈ [0, 1] (the paper's s_AG slot):
     the observed (or imagined) target points within ``contact_band`` of that end of the section, the
     worse contact counted (:func:`contact_alignment`: walls square to the closing axis, GPD's friction
     cone with the normals the views saw; a rim or top face seen at an end scores near 0).
+With ``success_model`` set, s is instead a learned p(success) of these terms, the width and the pose
+(:mod:`atap.grasping.success_model`).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from atap.grasping.antipodal import estimate_normals, grasp_frames
 from atap.grasping.config import SingleViewConfig
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_collision, hand_min_height
 from atap.grasping.points import as_points, unit
+from atap.grasping.success_model import GraspSuccessModel, feature_matrix, pose_features
 from atap.grasping.types import GraspCandidate
 
 
@@ -190,6 +193,7 @@ class SingleViewGraspGenerator:
     def __init__(self, config: SingleViewConfig | None = None, hand: PandaHandGeometry = PANDA_HAND) -> None:
         self.config = config if config is not None else SingleViewConfig()
         self.hand = hand
+        self.success_model = GraspSuccessModel.load(self.config.success_model) if self.config.success_model else None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able description (id + config) for results rows."""
@@ -427,6 +431,11 @@ class SingleViewGraspGenerator:
         terms = {"q_known": known, "q_support": q_sup, "q_head": q_head, "q_narrow": q_narrow, "q_antipodal": anti,
                  "q_overlap": q_overlap, "n_support": nsup.astype(float), "overlap": ovl.astype(float),
                  "imagined_contacts": imag.astype(float)}
+        if self.success_model is not None:          # s := the learned p(success) of the same terms
+            tilt, closing_z = pose_features(T)
+            terms["s_weighted"] = s
+            s = self.success_model.predict(feature_matrix({**terms, "width": width, "tilt_deg": tilt,
+                                                           "closing_z": closing_z}))
         return T, width, s, terms, contacts, seed_of[gsel]
 
     def _known_free(self, T: np.ndarray, width: np.ndarray, frames) -> np.ndarray:
