@@ -59,3 +59,27 @@ def test_the_robot_base_seen_by_the_wrist_camera_is_not_an_obstacle(checker):
     outside = np.array([[radius + 0.01, 0.0, 0.10]])
     checker.update_scene(cube(T_GRASP[:3, 3], 0.02), np.concatenate([base, outside]))
     np.testing.assert_allclose(checker._obstacles, outside)
+
+
+def test_the_checkers_test_the_hand_open_to_width_plus_the_configured_margin():
+    """feasibility_open_margin reaches both checkers; clutter 3.6–4.6 cm off the centre of a 2 cm grasp is
+    clear of the fingers opened to 3 cm (the default margin; their outer faces at about 3 cm) and hit by
+    fingers opened to 6 cm (inner faces at 3 cm)."""
+    from atap.episode.config import ATAPConfig
+    from atap.episode.methods import build_method
+
+    for feasibility in ("perceived", "gt"):            # gt: the simulator checker (SimRobot)
+        for margin in (0.01, 0.04):
+            cfg = ATAPConfig(feasibility=feasibility, feasibility_open_margin=margin)
+            assert build_method("atap", cfg, None, None).robot.open_margin == margin
+    side = cube(T_GRASP[:3, 3] + np.array([0.0, 0.041, 0.0]), 0.01, 0.002)   # y in [3.6, 4.6] cm
+    wide = perceived_checker(0.04)
+    try:
+        wide.update_scene(cube(T_GRASP[:3, 3], 0.02), side)
+        assert not wide.check_grasp_pose(T_GRASP, 0.02).ok
+    finally:
+        wide.update_scene(np.zeros((0, 3)), np.zeros((0, 3)))
+    narrow = perceived_checker(0.01)
+    narrow.update_scene(cube(T_GRASP[:3, 3], 0.02), side)
+    assert narrow.check_grasp_pose(T_GRASP, 0.02).ok
+    narrow.update_scene(np.zeros((0, 3)), np.zeros((0, 3)))

@@ -84,6 +84,10 @@ class ATAPConfig(DictConfig):
     approach-sweep collisions with the observed points and the arm links against them voxelised:
     ``atap.episode.robots.PerceivedSceneChecker``) or "gt" (the simulator's true bodies; what the
     oracle bounds use)."""
+    feasibility_open_margin: float = 0.01
+    """Opening (m) beyond the grasp width at which both checkers (perceived and GT) test the open hand at
+    the grasp pose. Execution opens to width + ``execution.open_margin`` (0.02 m): a known difference
+    (README), kept at 0.01 until the next freeze so that the frozen episodes stay reproducible."""
     scene_crop: float = 0.35
     """Scene points farther than this (m) from the target centroid are ignored for grasp collisions."""
     seed: int = 0
@@ -97,7 +101,7 @@ class ATAPConfig(DictConfig):
         if not (isinstance(self.grasp_aware_top, int) and self.grasp_aware_top >= 1):
             raise ConfigError(f"ATAPConfig.grasp_aware_top={self.grasp_aware_top!r}: must be an int >= 1")
         for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop", "hypothesis_grasp_beta",
-                     "grasp_aware_weight"):
+                     "grasp_aware_weight", "feasibility_open_margin"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")

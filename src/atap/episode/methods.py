@@ -193,9 +193,10 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
 
     _check(method)
     if config.feasibility == "perceived" and method not in ORACLE_METHODS:
-        robot = perceived_checker()
+        robot = perceived_checker(config.feasibility_open_margin)
     else:       # the GT checker: an oracle bound's, or a non-oracle method's named option feasibility="gt"
-        robot = SimRobot(world, grasp_exclude=(scene.target_id,) if scene is not None else ())
+        robot = SimRobot(world, grasp_exclude=(scene.target_id,) if scene is not None else (),
+                         open_margin=config.feasibility_open_margin)
     if method not in ORACLE_METHODS and world is not None:
         world, scene = guarded(world, scene, method)
     return METHODS[method](config, robot, world, scene)
@@ -204,11 +205,12 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
 _KINEMATIC = None
 
 
-def perceived_checker():
-    """A PerceivedSceneChecker on this process's object-free Panda world (built once per process)."""
+def perceived_checker(open_margin: float = 0.01):
+    """A PerceivedSceneChecker (hand tested open to width + ``open_margin``) on this process's object-free
+    Panda world (built once per process)."""
     global _KINEMATIC
     from atap.episode.robots import PandaKinematicChecker, PerceivedSceneChecker
 
     if _KINEMATIC is None:
         _KINEMATIC = PandaKinematicChecker()
-    return PerceivedSceneChecker(_KINEMATIC)
+    return PerceivedSceneChecker(_KINEMATIC, open_margin=open_margin)

@@ -19,11 +19,13 @@ class SimRobot:
 
     name = "sim-panda"
 
-    def __init__(self, world, grasp_exclude: tuple[int, ...] = ()):
+    def __init__(self, world, grasp_exclude: tuple[int, ...] = (), open_margin: float = 0.01):
         """grasp_exclude: bodies the open hand may touch at the grasp pose (the object being grasped;
-        a real stack would likewise drop the target's own points from its collision model)."""
+        a real stack would likewise drop the target's own points from its collision model).
+        open_margin: the hand is tested open to width + this (m)."""
         self.world = world
         self.grasp_exclude = tuple(grasp_exclude)
+        self.open_margin = open_margin
 
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
         return self.world.check_camera_pose(T_base_cam)
@@ -32,10 +34,10 @@ class SimRobot:
         return self.world.check_camera_poses(T_base_cams)
 
     def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
-        """IK + collision at the grasp (fingers open to width + 1 cm), then the same pre-grasp,
+        """IK + collision at the grasp (fingers open to width + ``open_margin``), then the same pre-grasp,
     approach-path and lift-path IK that execution needs (``check_grasp_motion``)."""
         T_hand = T_base_grasp @ invert(T_HAND_GRASP)
-        opening = min(width + 0.01, PANDA_MAX_OPENING)
+        opening = min(width + self.open_margin, PANDA_MAX_OPENING)
         res = self.world.solve_hand_pose(T_hand, finger_width=opening, exclude=self.grasp_exclude,
                                          pos_tol=0.005, ang_tol_deg=3.0)
         if not res.ok:

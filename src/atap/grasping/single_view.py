@@ -397,7 +397,7 @@ class SingleViewGraspGenerator:
             return None
         shift = np.concatenate(res["shift"]); width = np.concatenate(res["w"])
         nsup = np.concatenate(res["nsup"])
-        ovl = np.concatenate(res["ovl"])
+        ovl = np.where(nsup > 0, np.concatenate(res["ovl"]), 0.0)     # no point in the run: no overlap
         imag = np.concatenate(res["imag"])
         anti = np.concatenate(res["anti"])
         contacts = np.stack([np.concatenate(res["c1"]), np.concatenate(res["c2"])], axis=1).astype(float)
