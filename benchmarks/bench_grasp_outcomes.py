@@ -31,6 +31,7 @@ from atap.cli import _seeds
 from atap.eval.bench import load_study_config
 from atap.episode.sim_episode import run_session_in_world
 from atap.grasping.ranking import rank_grasps_with_info
+from atap.grasping.success_model import pose_features
 from atap.sim.grasp_exec import execute_grasp
 from atap.sim.scenes import sample_scene
 
@@ -88,8 +89,7 @@ def scene_rows(task: str, seed: int, method: str, top: int, cache_dir: str | Non
             c = rg.candidate
             diag = gt_pose_diagnostics(mesh, P, c.T_base_grasp, c.width, c.contacts)
             out = execute_grasp(world, c.T_base_grasp, c.width, scene.target_id, cfg=sim.execution)
-            tilt = float(np.degrees(np.arccos(np.clip(-c.T_base_grasp[2, 2], -1, 1))))
-            closing_z = float(abs(c.T_base_grasp[2, 1]))
+            tilt, closing_z = (float(v[0]) for v in pose_features(c.T_base_grasp))
             info = {k: v for k, v in c.info.items() if isinstance(v, float)}
             rows.append({"task": task, "seed": seed, "method": method, "steps": len(poses) - 1, "rank": i,
                          "width": c.width, "Q": rg.Q, "on_affordance": rg.terms["on_affordance"],

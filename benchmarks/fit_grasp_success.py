@@ -10,7 +10,8 @@ often the first grasp of a scene holds (a) in today's ranking (rank 0), (b) when
 candidates are re-ranked with the model's p in place of the generator's s, and (c) for the best of them
 (any held): (b) on the training rows by scene-grouped 5-fold cross-validation, and on ``--eval`` rows with
 the model fitted on all training rows. The re-ranking keeps ``Q = λ1 s_final + λ2 φ_cen + λ3 φ_near`` with
-s_final = (1 − λ_H) s + λ_H q_H and swaps s (``s_generator``) for p; the on-affordance gate is kept.
+s_final = (1 − λ_H) s + λ_H q_H and swaps s (``s_generator``, recorded in rows of `atap`) for p; the
+on-affordance gate is kept.
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ def load_rows(paths: list[str]) -> list[dict]:
             rows += [json.loads(line) for line in fh if line.strip()]
     if not rows:
         raise SystemExit(f"no rows in {paths}")
+    if any("s_generator" not in r for r in rows):       # the re-ranking needs s inside s_final
+        raise SystemExit(f"rows in {paths} lack s_generator: use rows of a method with grasp hypotheses (atap)")
     return rows
 
 
@@ -60,8 +63,7 @@ def first_picks(rows: list[dict], p: np.ndarray | None) -> dict[str, list[tuple[
         if p is None:
             pick = idx[0]
         else:   # Q with the generator's s (inside s_final) replaced by p
-            w = lam1 * ((1 - lam_h) if "q_H" in rows[same[0]] else 1.0)
-            pick = max(same, key=lambda i: rows[i]["Q"] + w * (p[i] - rows[i].get("s_generator", rows[i]["Q"])))
+            pick = max(same, key=lambda i: rows[i]["Q"] + lam1 * (1 - lam_h) * (p[i] - rows[i]["s_generator"]))
         out[task].append((bool(rows[idx[0]]["fgs"]), bool(rows[pick]["fgs"]), any(rows[i]["fgs"] for i in idx)))
     return out
 

@@ -403,24 +403,23 @@ class SingleViewGraspGenerator:
         contacts = np.stack([np.concatenate(res["c1"]), np.concatenate(res["c2"])], axis=1).astype(float)
         ga, gb = a[gsel], b[gsel]
         origin = origin0[gsel] + shift[:, None] * gb
-        T = grasp_frames(origin, gb, ga)
-        above = hand_min_height(T, width, hand, cfg.approach_clearance) >= cfg.table_height + cfg.table_margin
+        g = {"T": grasp_frames(origin, gb, ga), "width": width, "nsup": nsup, "ovl": ovl, "contacts": contacts,
+             "gsel": gsel, "imag": imag, "anti": anti}                   # per-grasp arrays, filtered together
+        above = hand_min_height(g["T"], width, hand, cfg.approach_clearance) >= cfg.table_height + cfg.table_margin
         info["n_table_rejected"] = int((~above).sum())
-        T, width, nsup, ovl, contacts, gsel, imag, anti = (T[above], width[above], nsup[above], ovl[above],
-                                                           contacts[above], gsel[above], imag[above], anti[above])
-        if len(gsel) == 0:
+        g = {k: v[above] for k, v in g.items()}
+        if len(g["gsel"]) == 0:
             info["reason"] = "every collision-free grasp puts the hand below the table plane"
             return None
-        known = self._known_free(T, width, frames)
-        info["n_unknown_rejected"] = int((1 - known > cfg.max_unknown).sum())
-        keep = 1 - known <= cfg.max_unknown
-        T, width, nsup, ovl, contacts, gsel, known, imag, anti = (T[keep], width[keep], nsup[keep], ovl[keep],
-                                                                  contacts[keep], gsel[keep], known[keep], imag[keep],
-                                                                  anti[keep])
-        if len(gsel) == 0:
+        g["known"] = self._known_free(g["T"], g["width"], frames)
+        info["n_unknown_rejected"] = int((1 - g["known"] > cfg.max_unknown).sum())
+        g = {k: v[1 - g["known"] <= cfg.max_unknown] for k, v in g.items()}
+        if len(g["gsel"]) == 0:
             info["reason"] = ("every collision-free grasp puts its fingers into unobserved space "
                               f"(> {cfg.max_unknown:.0%} unknown); observe the part's sides")
             return None
+        T, width, nsup, ovl, contacts, gsel, imag, anti, known = (g[k] for k in (
+            "T", "width", "nsup", "ovl", "contacts", "gsel", "imag", "anti", "known"))
         wk, ws, wa, wn, wp, wo = cfg.quality_weights
         q_sup = np.minimum(1.0, nsup / cfg.support_points_ref)
         q_overlap = np.minimum(1.0, ovl / cfg.overlap_ref)
