@@ -14,7 +14,8 @@ from atap.geometry.transforms import apply
 from atap.grasping.config import SingleViewConfig
 from atap.grasping.ranking import rank_grasps
 from atap.grasping.single_view import (SingleViewGraspGenerator, contact_alignment, cross_section_runs,
-                                      narrowest_share, orientation_set, principal_axes)
+                                      narrowest_share, orientation_set, principal_axes,
+                                      table_clamped_depths)
 
 
 def _view(mesh: trimesh.Trimesh, T_base_cam: np.ndarray):
@@ -178,6 +179,44 @@ def test_overlap_is_the_parts_extent_along_the_approach_between_the_fingers():
         return max(out)
 
     assert overlaps(0.004) < overlaps(0.015)
+
+
+def test_table_depth_clamp_reaches_as_deep_as_the_table_allows_on_a_flat_ring():
+    """A 7 mm ring lying flat: without the clamp every pose that would touch the table is dropped and the
+    fingers reach the wire only at the shallowest depth; with it, poses are drawn back to clear the table
+    by table_margin, so the fingertips end within a millimetre of that clearance and the part fills more
+    of the fingers. No hand corner goes below the margin."""
+    from atap.grasping.gripper import hand_min_height
+    ring = trimesh.creation.annulus(r_min=0.018, r_max=0.024, height=0.007)
+    ring.apply_translation([0.45, 0.0, 0.0035])
+    cam = top_view_pose(eye=np.array([0.45, 0.0, 0.30]))
+    plain, _ = _generate(ring, cam, table_margin=0.002)
+    clamped, info = _generate(ring, cam, table_margin=0.002, table_depth_clamp=True)
+    assert plain and clamped
+    low = [hand_min_height(g.T_base_grasp, g.width, SingleViewGraspGenerator().hand, 0.10) for g in clamped]
+    assert min(low) >= 0.002 - 1e-6, "a clamped pose goes below the table margin"
+    assert min(low) <= 0.003, "no clamped pose reaches down to the table margin"
+    hand = SingleViewGraspGenerator().hand
+    P, _ = trimesh.sample.sample_surface(ring, 20000, seed=0)
+
+    def true_overlap(g):         # the ring's extent along the approach between the fingertip pads
+        x, y, z = ((P - g.T_base_grasp[:3, 3]) @ g.T_base_grasp[:3, :3]).T
+        slab = (np.abs(x) <= hand.finger_width / 2) & (np.abs(y) <= g.width / 2) & (np.abs(z) <= hand.tip_extension)
+        return float(np.ptp(z[slab])) if slab.any() else 0.0
+
+    assert max(map(true_overlap, clamped)) > max(map(true_overlap, plain)) + 0.0015
+    _check_best(clamped, ring, max_width=0.006 + 0.012 + 0.004 + 0.03)
+
+
+def test_table_clamped_depths_draws_back_only_poses_below_the_floor():
+    depth = np.tile([-0.007, 0.004, 0.016], 2)
+    z_low = np.array([0.005, -0.006, -0.018, 0.010, 0.0, -0.003])
+    new, z = table_clamped_depths(depth, z_low, np.full(6, -1.0), 0.004, -0.007, 3)
+    np.testing.assert_allclose(new, [-0.007, -0.006, -0.006, -0.007, 0.0, 0.009], atol=2e-6)
+    assert z[0] == 0.005 and z[1] == 0.004 and z[2] == -np.inf, "a slot ending where a shallower one ends is dropped"
+    np.testing.assert_allclose(z[3:], [0.010, 0.004, 0.004])
+    _, z2 = table_clamped_depths(np.array([-0.007]), np.array([0.0]), np.array([-1.0]), 0.004, -0.007, 1)
+    assert z2[0] == -np.inf, "drawing back past the shallowest depth is not allowed"
 
 
 def test_local_azimuth_frame_follows_a_yawed_handle():

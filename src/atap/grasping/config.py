@@ -210,6 +210,11 @@ class SingleViewConfig(DictConfig):
     depths: tuple[float, ...] = (-0.007, 0.004, 0.016)
     """Distances (m) the fingertip-pad centre goes past the seed along the approach (AnyGrasp: 1–4 cm);
     negative keeps it short of the seed (the pad still reaches ``tip_extension`` further: low parts)."""
+    table_depth_clamp: bool = False
+    """A pose whose hand would go below the table (``table_margin``) is drawn back along its approach
+    until it clears it, instead of being dropped, as long as it stays within the shallowest of
+    ``depths``: on a low part (a ring or a handle lying flat) the fingers then reach as deep as the
+    table allows. Poses of one seed and orientation that end at the same depth are kept once."""
     bin_size: float = 0.002
     """Bin (m) of the cross-section profile along the closing axis."""
     gap: float = 0.006

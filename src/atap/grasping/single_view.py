@@ -172,6 +172,27 @@ def contact_alignment(y: np.ndarray, inrun: np.ndarray, lo: np.ndarray, hi: np.n
                       np.where(right, align, 0).max(axis=0, initial=0.0)).astype(float)
 
 
+def table_clamped_depths(depth: np.ndarray, z_low: np.ndarray, a_z: np.ndarray, floor: float, shallowest: float,
+                         n_depths: int) -> tuple[np.ndarray, np.ndarray]:
+    """Depths (G,) drawn back along the approach until the hand's lowest corner z_low (G,) reaches
+    ``floor``, and the new z_low (-inf where that needs a depth above ``shallowest``, or where a shallower
+    slot of the same (seed, orientation) group of ``n_depths`` consecutive poses ends at the same depth).
+
+    The lowest corner rises by -a_z per metre drawn back (a_z (G,): the approach's z component)."""
+    back = np.where((z_low < floor) & (a_z < -1e-6), (floor - z_low) / np.maximum(-a_z, 1e-6) + 1e-6, 0.0)  # 1 µm: clears it
+    new = depth - back
+    z = np.where(back > 0, floor, z_low)
+    z[new < shallowest - 1e-9] = -np.inf
+    grp = new.reshape(-1, n_depths)
+    orig = depth.reshape(-1, n_depths)
+    dup = np.zeros_like(grp, bool)
+    for j in range(n_depths):                     # a slot that ends where a shallower one ends adds nothing
+        for k in range(n_depths):
+            dup[:, j] |= (orig[:, k] < orig[:, j]) & (np.abs(grp[:, k] - grp[:, j]) < 1e-4) & (z.reshape(-1, n_depths)[:, k] > -np.inf)
+    z[dup.reshape(-1)] = -np.inf
+    return new, z
+
+
 def narrowest_share(section: np.ndarray, approach_group: np.ndarray, depth_group: np.ndarray) -> np.ndarray:
     """(G,) min section of the grasp's (seed, approach, depth) group / its own section, in (0, 1].
 
@@ -285,8 +306,12 @@ class SingleViewGraspGenerator:
         info["n_tested"] = int(len(a))
         # table pre-test with the narrowest opening (the lowest hand corner only drops as it widens)
         w_min = cfg.min_section + cfg.width_margin
-        up = hand_min_height(grasp_frames(origin0, b, a), np.full(len(a), w_min), hand,
-                             cfg.approach_clearance) >= cfg.table_height + cfg.table_margin
+        floor = cfg.table_height + cfg.table_margin
+        z_low = hand_min_height(grasp_frames(origin0, b, a), np.full(len(a), w_min), hand, cfg.approach_clearance)
+        if cfg.table_depth_clamp:
+            depth, z_low = table_clamped_depths(depth, z_low, a[:, 2], floor, min(cfg.depths), D)
+            origin0 = P[seed_of] + depth[:, None] * a
+        up = z_low >= floor
         info["n_table_pre_rejected"] = int((~up).sum())
         a, b, hd, seed_of, origin0 = a[up], b[up], hd[up], seed_of[up], origin0[up]
         cand = np.flatnonzero(up)
