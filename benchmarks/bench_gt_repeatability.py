@@ -19,7 +19,6 @@ noise floor for comparing methods scene by scene. Figures, not asserts; evaluati
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from atap.cli import _seeds
 from atap.episode.sim_episode import run_session_in_world
@@ -61,9 +60,7 @@ def main() -> None:
     ap.add_argument("--method", default=None, help="repeat this method's grasp instead of the GT grasp")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="config override, as for atap bench (repeatable)")
-    ap.add_argument("--md", default=None, metavar="FILE", help="also write the per-task summaries to this markdown file")
     a = ap.parse_args()
-    summary = []
     for task in a.tasks.split(","):
         split = {"every": 0, "none": 0, "mixed": 0, "no grasp": 0}
         for seed in a.seeds:
@@ -72,14 +69,10 @@ def main() -> None:
             split["no grasp" if not outs else "every" if n_fgs == len(outs) else "none" if n_fgs == 0 else "mixed"] += 1
             print(f"{task} seed {seed}: " + (", ".join(f"{o.reason} (lift {o.lift_height:+.3f} m)" for o in outs)
                                              or "no grasp decided"), flush=True)
-        summary.append(f"{task}: every repeat FGS in {split['every']} of {len(a.seeds)} scenes"
-                       + ("" if a.method is None else f"; none in {split['none']}, mixed in {split['mixed']}, "
-                                                      f"no grasp in {split['no grasp']} ({a.method}, {a.repeats} repeats)"))
-        print(summary[-1], flush=True)
-    if a.md:
-        seeds = f"{min(a.seeds)}-{max(a.seeds)}" if a.seeds else "none"
-        Path(a.md).write_text(f"# Repeatability: {a.method or 'GT grasp'}, seeds {seeds}\n\n```\n"
-                              + "\n".join(summary) + "\n```\n")
+        print(f"{task}: every repeat FGS in {split['every']} of {len(a.seeds)} scenes"
+              + ("" if a.method is None else f"; none in {split['none']}, mixed in {split['mixed']}, "
+                                             f"no grasp in {split['no grasp']} ({a.method}, {a.repeats} repeats)"),
+              flush=True)
 
 
 if __name__ == "__main__":
