@@ -183,12 +183,11 @@ def table_clamped_depths(depth: np.ndarray, z_low: np.ndarray, a_z: np.ndarray, 
     new = depth - back
     z = np.where(back > 0, floor, z_low)
     z[new < shallowest - 1e-9] = -np.inf
-    grp = new.reshape(-1, n_depths)
-    orig = depth.reshape(-1, n_depths)
+    grp, orig, kept = (v.reshape(-1, n_depths) for v in (new, depth, z > -np.inf))
     dup = np.zeros_like(grp, bool)
     for j in range(n_depths):                     # a slot that ends where a shallower one ends adds nothing
         for k in range(n_depths):
-            dup[:, j] |= (orig[:, k] < orig[:, j]) & (np.abs(grp[:, k] - grp[:, j]) < 1e-4) & (z.reshape(-1, n_depths)[:, k] > -np.inf)
+            dup[:, j] |= (orig[:, k] < orig[:, j]) & (np.abs(grp[:, k] - grp[:, j]) < 1e-4) & kept[:, k]
     z[dup.reshape(-1)] = -np.inf
     return new, z
 
