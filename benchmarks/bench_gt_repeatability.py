@@ -28,11 +28,11 @@ from atap.sim.scenes import TASKS, sample_scene
 
 
 def repeats(task: str, seed: int, n: int, cache_dir: str | None = None, method: str | None = None,
-            overrides: list[str] | None = None) -> list:
+            study=None) -> list:
     """The GraspOutcomes of n executions, each from the same state, of the scene's verified GT grasp or,
-    with ``method``, of the grasp that method decides on (config: the study defaults + ``overrides``);
-    [] when the method decides on no grasp."""
-    config, sim = load_study_config(None, overrides)
+    with ``method``, of the grasp that method decides on; [] when the method decides on no grasp.
+    study: (ATAPConfig, SimConfig) of :func:`load_study_config` (default: the study defaults)."""
+    config, sim = study if study is not None else load_study_config(None)
     world, scene = sample_scene(task, seed, sim.world, sim.scene, None, sim.execution, cache_dir=cache_dir)
     try:
         if method is None:
@@ -61,10 +61,11 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="config override, as for atap bench (repeatable)")
     a = ap.parse_args()
+    study = load_study_config(None, a.set)
     for task in a.tasks.split(","):
         split = {"every": 0, "none": 0, "mixed": 0, "no grasp": 0}
         for seed in a.seeds:
-            outs = repeats(task, seed, a.repeats, a.scene_cache, a.method, a.set)
+            outs = repeats(task, seed, a.repeats, a.scene_cache, a.method, study)
             n_fgs = sum(o.fgs for o in outs)
             split["no grasp" if not outs else "every" if n_fgs == len(outs) else "none" if n_fgs == 0 else "mixed"] += 1
             print(f"{task} seed {seed}: " + (", ".join(f"{o.reason} (lift {o.lift_height:+.3f} m)" for o in outs)

@@ -12,6 +12,7 @@ from atap.errors import ConfigError, PerceptionError
 from atap.geometry.camera import backproject
 from atap.geometry.transforms import apply
 from atap.grasping.config import SingleViewConfig
+from atap.grasping.gripper import hand_min_height
 from atap.grasping.ranking import rank_grasps
 from atap.grasping.single_view import (SingleViewGraspGenerator, contact_alignment, cross_section_runs,
                                       narrowest_share, orientation_set, principal_axes,
@@ -186,17 +187,16 @@ def test_table_depth_clamp_reaches_as_deep_as_the_table_allows_on_a_flat_ring():
     fingers reach the wire only at the shallowest depth; with it, poses are drawn back to clear the table
     by table_margin, so the fingertips end within a millimetre of that clearance and the part fills more
     of the fingers. No hand corner goes below the margin."""
-    from atap.grasping.gripper import hand_min_height
     ring = trimesh.creation.annulus(r_min=0.018, r_max=0.024, height=0.007)
     ring.apply_translation([0.45, 0.0, 0.0035])
     cam = top_view_pose(eye=np.array([0.45, 0.0, 0.30]))
     plain, _ = _generate(ring, cam, table_margin=0.002)
-    clamped, info = _generate(ring, cam, table_margin=0.002, table_depth_clamp=True)
+    clamped, _ = _generate(ring, cam, table_margin=0.002, table_depth_clamp=True)
     assert plain and clamped
-    low = [hand_min_height(g.T_base_grasp, g.width, SingleViewGraspGenerator().hand, 0.10) for g in clamped]
+    hand = SingleViewGraspGenerator().hand
+    low = [hand_min_height(g.T_base_grasp, g.width, hand, 0.10) for g in clamped]
     assert min(low) >= 0.002 - 1e-6, "a clamped pose goes below the table margin"
     assert min(low) <= 0.003, "no clamped pose reaches down to the table margin"
-    hand = SingleViewGraspGenerator().hand
     P, _ = trimesh.sample.sample_surface(ring, 20000, seed=0)
 
     def true_overlap(g):         # the ring's extent along the approach between the fingertip pads

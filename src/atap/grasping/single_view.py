@@ -184,10 +184,9 @@ def table_clamped_depths(depth: np.ndarray, z_low: np.ndarray, a_z: np.ndarray, 
     z = np.where(back > 0, floor, z_low)
     z[new < shallowest - 1e-9] = -np.inf
     grp, orig, kept = (v.reshape(-1, n_depths) for v in (new, depth, z > -np.inf))
-    dup = np.zeros_like(grp, bool)
-    for j in range(n_depths):                     # a slot that ends where a shallower one ends adds nothing
-        for k in range(n_depths):
-            dup[:, j] |= (orig[:, k] < orig[:, j]) & (np.abs(grp[:, k] - grp[:, j]) < 1e-4) & kept[:, k]
+    # (groups, slot j, slot k): a slot j that ends where a kept shallower slot k ends adds nothing
+    dup = ((orig[:, None, :] < orig[:, :, None]) & (np.abs(grp[:, None, :] - grp[:, :, None]) < 1e-4)
+           & kept[:, None, :]).any(axis=2)
     z[dup.reshape(-1)] = -np.inf
     return new, z
 
