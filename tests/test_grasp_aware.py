@@ -50,6 +50,16 @@ def test_support_needs_every_contact_of_a_top_grasp_observed():
     assert grasp_support([off], A, 0.01, 5, [FRAME], 0.005).n_on_affordance == 0
 
 
+def test_min_quality_stop_needs_an_observed_grasp_of_that_quality():
+    seen = candidate([NEAR_FACE + [0, -0.01, 0], NEAR_FACE + [0, 0.01, 0]], 0.8)    # every contact observed
+    A = affordance()
+    assert grasp_support([seen], A, 0.01, 5, [FRAME], 0.005, min_quality=0.8).supported
+    low = grasp_support([seen], A, 0.01, 5, [FRAME], 0.005, min_quality=0.85)
+    assert low.n_on_affordance == 1 and not low.supported and len(low.contacts) == 0    # nothing left unseen
+    half = candidate([NEAR_FACE, FAR_FACE], 0.95)                                     # good but half unseen
+    assert not grasp_support([half, seen], A, 0.01, 5, [FRAME], 0.005, min_quality=0.85).supported
+
+
 def test_view_term_turns_the_camera_to_the_unobserved_contacts():
     cfg = PlannerConfig(w_c=0.0)
     cands = view_candidates(C, cfg)

@@ -79,6 +79,10 @@ class ATAPConfig(DictConfig):
     """Weight of the contact-visibility term added to the NBV score with grasp-aware verification."""
     grasp_aware_top: int = 5
     """How many of the best on-affordance candidates (by quality) grasp-aware verification looks at."""
+    grasp_aware_min_quality: float = 0.0
+    """Breyer et al. 2022's stop on the best grasp's quality: with grasp-aware verification, a top
+    on-affordance grasp supports the stop only when its quality s (after the hypotheses' q_H) is at
+    least this; below it the loop keeps looking until the budget T. 0 = support by observed contacts only."""
     feasibility: str = "perceived"
     """Robot model of the benchmark's non-oracle methods: "perceived" (Panda IK from the URDF, hand /
     approach-sweep collisions with the observed points and the arm links against them voxelised:
@@ -101,7 +105,7 @@ class ATAPConfig(DictConfig):
         if not (isinstance(self.grasp_aware_top, int) and self.grasp_aware_top >= 1):
             raise ConfigError(f"ATAPConfig.grasp_aware_top={self.grasp_aware_top!r}: must be an int >= 1")
         for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop", "hypothesis_grasp_beta",
-                     "grasp_aware_weight", "feasibility_open_margin"):
+                     "grasp_aware_weight", "grasp_aware_min_quality", "feasibility_open_margin"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")

@@ -7,7 +7,8 @@ proposes grasps on A_ver at every step and
 
 * stops on "verified" only when one of the ``grasp_aware_top`` best on-affordance candidates
   (:func:`atap.grasping.ranking.on_affordance`) has every contact depth-verified in some frame
-  (Breyer et al. 2022 stop on the best grasp's quality; here its support by observed geometry);
+  (Breyer et al. 2022 stop on the best grasp's quality; here its support by observed geometry) and,
+  with ``grasp_aware_min_quality`` > 0, a quality s of at least that;
 * adds ``grasp_aware_weight`` × q_grasp(v) to every candidate view's NBV score, q_grasp(v) the
   share of those candidates' unverified contacts visible from v through the occluder boxes and the
   best hypothesis' mesh (Arruda et al. 2016: views that reconstruct the planned contacts;
@@ -48,9 +49,10 @@ class GraspSupport:
 
 
 def grasp_support(candidates: Sequence[GraspCandidate], A_ver: np.ndarray, gate: float | None, top: int,
-                  frames: Sequence[Observation], eps_d: float) -> GraspSupport:
+                  frames: Sequence[Observation], eps_d: float, min_quality: float = 0.0) -> GraspSupport:
     """:class:`GraspSupport` of the ``top`` best (by quality) candidates whose contacts lie within
-    ``gate`` (m) of A_ver (M, 3), contacts verified against ``frames`` with tolerance ``eps_d``."""
+    ``gate`` (m) of A_ver (M, 3), contacts verified against ``frames`` with tolerance ``eps_d``. A
+    candidate supports the stop only with quality >= ``min_quality`` (Breyer et al. 2022's stop rule)."""
     on = on_affordance(list(candidates), np.asarray(A_ver, float).reshape(-1, 3), gate)
     best = sorted((c for c, o in zip(candidates, on) if o and c.contacts is not None), key=lambda c: -c.quality)[:top]
     if not best:
@@ -58,7 +60,7 @@ def grasp_support(candidates: Sequence[GraspCandidate], A_ver: np.ndarray, gate:
     pts = np.concatenate([np.asarray(c.contacts, float).reshape(-1, 3) for c in best])
     seen = verify_points(pts, frames, eps_d)
     ends = np.cumsum([len(np.asarray(c.contacts).reshape(-1, 3)) for c in best])
-    supported = any(seg.all() for seg in np.split(seen, ends[:-1]))
+    supported = any(seg.all() and c.quality >= min_quality for seg, c in zip(np.split(seen, ends[:-1]), best))
     return GraspSupport(len(best), bool(supported), pts[~seen])
 
 

@@ -261,7 +261,7 @@ class Session:
             rec.notes.append(f"grasp-aware: no grasp proposals ({e}); views scored without the grasp term")
         cfg = self.config
         sup = grasp_support(cands, A_ver, cfg.ranking.affordance_gate, cfg.grasp_aware_top, self.frames,
-                            cfg.planner.eps_d)
+                            cfg.planner.eps_d, cfg.grasp_aware_min_quality)
         rec.timings["grasp_aware"] = time.perf_counter() - t0
         if plan.verified and (sup.supported or sup.n_on_affordance == 0):
             plan.terminate, plan.reason = True, "verified"
@@ -270,9 +270,10 @@ class Session:
         if len(sup.contacts):
             add_grasp_view_term(plan, sup.contacts, self._state.hypotheses[plan.k_star], self._state.boxes,
                                 self.frames[-1], cfg.planner, cfg.grasp_aware_weight)
+        unsupported = ("none has every contact observed" if cfg.grasp_aware_min_quality <= 0 else
+                       f"none has every contact observed and quality >= {cfg.grasp_aware_min_quality:g}")
         status = ("one has every contact observed" if sup.supported else
-                 "none has every contact observed (affordance verified: kept looking)" if plan.verified else
-                 "none has every contact observed")
+                  f"{unsupported} (affordance verified: kept looking)" if plan.verified else unsupported)
         rec.notes.append(f"grasp-aware: {sup.n_on_affordance} top on-affordance grasps, {status}; "
                          f"{len(sup.contacts)} unobserved contacts scored in the views")
 
