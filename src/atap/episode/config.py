@@ -102,10 +102,13 @@ class ATAPConfig(DictConfig):
             raise ConfigError(f"ATAPConfig.feasibility={self.feasibility!r}: choose 'perceived' or 'gt'")
         if not 0.0 <= self.hypothesis_grasp_weight <= 1.0:
             raise ConfigError(f"ATAPConfig.hypothesis_grasp_weight={self.hypothesis_grasp_weight!r}: must be in [0, 1]")
+        if not (isinstance(self.grasp_aware_min_quality, (int, float)) and 0.0 <= self.grasp_aware_min_quality <= 1.0):
+            raise ConfigError(f"ATAPConfig.grasp_aware_min_quality={self.grasp_aware_min_quality!r}: must be a "
+                              "grasp quality in [0, 1] (0 = off)")
         if not (isinstance(self.grasp_aware_top, int) and self.grasp_aware_top >= 1):
             raise ConfigError(f"ATAPConfig.grasp_aware_top={self.grasp_aware_top!r}: must be an int >= 1")
         for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop", "hypothesis_grasp_beta",
-                     "grasp_aware_weight", "grasp_aware_min_quality", "feasibility_open_margin"):
+                     "grasp_aware_weight", "feasibility_open_margin"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")
