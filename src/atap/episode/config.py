@@ -79,19 +79,20 @@ class ATAPConfig(DictConfig):
     """Weight of the contact-visibility term added to the NBV score with grasp-aware verification."""
     grasp_aware_top: int = 5
     """How many of the best on-affordance candidates (by quality) grasp-aware verification looks at."""
-    grasp_aware_min_quality: float = 0.0
+    grasp_aware_min_quality: float = 0.88
     """Breyer et al. 2022's stop on the best grasp's quality: with grasp-aware verification, a top
     on-affordance grasp supports the stop only when its quality s (after the hypotheses' q_H) is at
-    least this; below it the loop keeps looking until the budget T. 0 = support by observed contacts only."""
+    least this; below it the loop keeps looking until the budget T. 0 = support by observed contacts only
+    (the ``e32d263`` freeze). 0.88 was chosen on dev rows only (README, "A quality bar on the stop")."""
     feasibility: str = "perceived"
     """Robot model of the benchmark's non-oracle methods: "perceived" (Panda IK from the URDF, hand /
     approach-sweep collisions with the observed points and the arm links against them voxelised:
     ``atap.episode.robots.PerceivedSceneChecker``) or "gt" (the simulator's true bodies; what the
     oracle bounds use)."""
-    feasibility_open_margin: float = 0.01
+    feasibility_open_margin: float = 0.02
     """Opening (m) beyond the grasp width at which both checkers (perceived and GT) test the open hand at
-    the grasp pose. Execution opens to width + ``execution.open_margin`` (0.02 m): a known difference
-    (README), kept at 0.01 until the next freeze so that the frozen episodes stay reproducible."""
+    the grasp pose and along the approach. It equals ``execution.open_margin`` (0.02 m), so the checkers
+    test the opening that the simulated execution uses; the ``e32d263`` freeze ran with 0.01."""
     scene_crop: float = 0.35
     """Scene points farther than this (m) from the target centroid are ignored for grasp collisions."""
     seed: int = 0
