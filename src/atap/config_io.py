@@ -14,6 +14,8 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import types
+import typing
 from dataclasses import fields
 from typing import Any
 
@@ -52,13 +54,46 @@ class DictConfig:
         if unknown:
             raise ConfigError(f"{cls.__name__}: unknown keys {unknown}; valid keys: {sorted(known)}")
         kw: dict[str, Any] = {}
+        hints = typing.get_type_hints(cls)
         for name, value in d.items():
             section = _section_type(known[name])
             if section is not None and not isinstance(value, section):
                 kw[name] = section.from_dict(value)
             else:
-                kw[name] = tuple(value) if isinstance(value, list) else value
+                kw[name] = _scalar(cls.__name__, name, hints.get(name), tuple(value) if isinstance(value, list) else value)
         return cls(**kw)
+
+
+_SCALARS = (bool, int, float, str)
+
+
+def _scalar(owner: str, name: str, hint, value):
+    """``value`` checked against a scalar field type (bool, int, float, str, or one of them | None):
+    a bool is no number, an int is a float, a numeric string such as YAML's ``1e-3`` becomes a float.
+    Other field types pass unchanged (their ``__post_init__`` checks them). Raises ConfigError."""
+    allowed = typing.get_args(hint) if isinstance(hint, types.UnionType) else (hint,)
+    if value is None and type(None) in allowed:
+        return value
+    kinds = [t for t in allowed if t in _SCALARS]
+    if not kinds or len(kinds) != len([t for t in allowed if t is not type(None)]):
+        return value
+    if isinstance(value, bool):
+        ok = bool in kinds
+    elif isinstance(value, int):
+        ok = int in kinds or float in kinds
+    elif isinstance(value, float):
+        ok = float in kinds
+    elif isinstance(value, str) and str not in kinds and float in kinds:
+        try:
+            return float(value)
+        except ValueError:
+            ok = False
+    else:
+        ok = isinstance(value, str) and str in kinds
+    if not ok:
+        want = " or ".join(t.__name__ for t in kinds) + (" or null" if type(None) in allowed else "")
+        raise ConfigError(f"{owner}.{name}={value!r} ({type(value).__name__}): must be {want}")
+    return value
 
 
 def apply_overrides(d: dict, overrides: list[str] | None) -> dict:
@@ -69,7 +104,11 @@ def apply_overrides(d: dict, overrides: list[str] | None) -> dict:
         if "=" not in item:
             raise ConfigError(f"override {item!r} must look like section.field=value, e.g. planner.T=3")
         key, raw = item.split("=", 1)
-        value = yaml.safe_load(raw)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as e:
+            raise ConfigError(f"override {item!r}: the value is not valid YAML ({type(e).__name__}); quote strings "
+                              "and close brackets, e.g. planner.T=3 or grasp_generator=single-view") from None
         *path, last = key.strip().split(".")
         node = d
         for p in path:

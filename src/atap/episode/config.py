@@ -106,6 +106,14 @@ class ATAPConfig(DictConfig):
         if not (isinstance(self.grasp_aware_min_quality, (int, float)) and 0.0 <= self.grasp_aware_min_quality <= 1.0):
             raise ConfigError(f"ATAPConfig.grasp_aware_min_quality={self.grasp_aware_min_quality!r}: must be a "
                               "grasp quality in [0, 1] (0 = off)")
+        if not isinstance(self.grasp_generator_options, dict):
+            raise ConfigError(f"ATAPConfig.grasp_generator_options={self.grasp_generator_options!r}: must be a "
+                              "mapping of the generator's config fields, e.g. {n_centers: 512}")
+        if self.grasp_generator_options and self.grasp_generator in ("single-view", "antipodal"):
+            section = self.grasp_generator.replace("-", "_")
+            raise ConfigError(f"ATAPConfig.grasp_generator_options is for the other generators; "
+                              f"{self.grasp_generator!r} is configured by the {section!r} section "
+                              f"(e.g. --set {section}.<field>=...)")
         if not (isinstance(self.grasp_aware_top, int) and self.grasp_aware_top >= 1):
             raise ConfigError(f"ATAPConfig.grasp_aware_top={self.grasp_aware_top!r}: must be an int >= 1")
         for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop", "hypothesis_grasp_beta",

@@ -27,16 +27,20 @@ class GroundTruthGuard:
         object.__setattr__(self, "_method", method)
         object.__setattr__(self, "_allowed", frozenset(allowed))
 
-    def __getattr__(self, attr: str):
-        if attr in self._allowed:
-            return getattr(self._target, attr)
-        raise GroundTruthAccessError(
-            f"method {self._method!r} read {self._name}.{attr}: non-oracle methods see only the observations "
-            f"(RGB-D, camera pose, label image); read ground truth only in evaluation or in a method listed "
-            f"in atap.episode.methods.ORACLE_METHODS")
+    def __getattribute__(self, attr: str):
+        get = object.__getattribute__
+        if attr in get(self, "_allowed"):
+            return getattr(get(self, "_target"), attr)
+        if attr.startswith("__") and attr.endswith("__"):      # the guard's own protocol (repr, class, ...)
+            return get(self, attr)
+        raise GroundTruthAccessError(                          # the wrapped handle's slots included
+            f"method {get(self, '_method')!r} read {get(self, '_name')}.{attr}: non-oracle methods see only the "
+            f"observations (RGB-D, camera pose, label image); read ground truth only in evaluation or in a method "
+            f"listed in atap.episode.methods.ORACLE_METHODS")
 
     def __setattr__(self, attr: str, value) -> None:
-        raise GroundTruthAccessError(f"method {self._method!r} tried to set {self._name}.{attr}")
+        get = object.__getattribute__
+        raise GroundTruthAccessError(f"method {get(self, '_method')!r} tried to set {get(self, '_name')}.{attr}")
 
 
 def guarded(world, scene, method: str) -> tuple[GroundTruthGuard, GroundTruthGuard]:

@@ -174,11 +174,17 @@ def method_params(method: str, config: ATAPConfig | None = None) -> dict:
 
 
 def describe_method(method: str, config: ATAPConfig | None = None) -> dict:
-    """{"id", "doc", "oracle", "config" (effective ATAPConfig dict), "config_hash", "params"} for a results row."""
+    """{"id", "doc", "oracle", "config" (effective ATAPConfig dict), "config_hash", "params"} for a results row.
+    "oracle" is True for the bounds and for any method run with ``feasibility="gt"`` (its hand is then
+    collided with the simulator's true bodies); the doc then says so."""
     _check(method)
     cfg = effective_config(method, config or ATAPConfig())
     doc = " ".join((METHODS[method].__doc__ or "").split())
-    return {"id": method, "doc": doc, "oracle": method in ORACLE_METHODS, "config": cfg.to_dict(),
+    gt_feasibility = cfg.feasibility == "gt" and method not in ORACLE_METHODS
+    if gt_feasibility:
+        doc += (" Run with feasibility='gt' (ORACLE: views and grasps checked against the simulator's true bodies, "
+                "unseen clutter and the target's hidden parts included).")
+    return {"id": method, "doc": doc, "oracle": method in ORACLE_METHODS or gt_feasibility, "config": cfg.to_dict(),
             "config_hash": cfg.hash(), "params": method_params(method, cfg)}
 
 

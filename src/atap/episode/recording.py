@@ -95,9 +95,14 @@ def load_recording(path: str | Path) -> tuple[dict, list[Observation], list[np.n
     meta_path = root / "episode.json"
     if not meta_path.exists():
         raise ConfigError(f"{root} is not a recording: {meta_path} is missing (see atap.episode.recording)")
-    meta = json.loads(meta_path.read_text())
-    if not meta.get("frames"):
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{meta_path} is not valid JSON ({e}); re-record it with `atap record`") from None
+    if not isinstance(meta, dict) or not meta.get("frames"):
         raise ConfigError(f"{meta_path} lists no frames")
+    if not isinstance(meta.get("instruction"), str):
+        raise ConfigError(f"{meta_path} has no \"instruction\" string (e.g. \"pour some water\")")
     frames, labels = [], []
     for i, f in enumerate(meta["frames"]):
         try:
@@ -105,10 +110,16 @@ def load_recording(path: str | Path) -> tuple[dict, list[Observation], list[np.n
             depth = _read_depth(root / f["depth"])
             obs = Observation(rgb=rgb, depth=depth, K=np.array(f["K"], float), T_base_cam=np.array(f["T_base_cam"], float),
                               T_base_ee=None if f.get("T_base_ee") is None else np.array(f["T_base_ee"], float))
-        except (KeyError, OSError) as e:
-            raise ConfigError(f"{meta_path}: frame {i} is incomplete or unreadable ({e})") from e
+            label = np.asarray(Image.open(root / f["masks"])).astype(np.int64) if f.get("masks") else None
+        except (KeyError, TypeError, OSError) as e:
+            raise ConfigError(f"{meta_path}: frame {i} is incomplete or unreadable ({type(e).__name__}: {e})") from e
+        except InvalidObservationError:
+            raise
+        except ValueError as e:      # ragged K / T_base_cam lists
+            raise InvalidObservationError(f"{meta_path}: frame {i} has a malformed K or pose ({e}); K must be 3x3 "
+                                          "and T_base_cam 4x4 nested lists") from e
         frames.append(obs.validate())
-        labels.append(np.asarray(Image.open(root / f["masks"])).astype(np.int64) if f.get("masks") else None)
+        labels.append(label)
     return meta, frames, labels
 
 

@@ -141,10 +141,11 @@ class Session:
         return self._state
 
     def predicted_affordance(self) -> np.ndarray | None:
-        """(M, 3) the affordance the episode acted on: the set the grasp was ranked with (A_ver, or a
-        baseline's own); before a grasp was selected, or when that set is empty, the best hypothesis'
-        A^(k*) of the latest step. None without a perception state or hypothesis."""
-        if self._grasp_affordance is not None and len(self._grasp_affordance):
+        """(M, 3) the affordance the episode acted on: once a grasp was selected, the set it was ranked
+        with (A_ver, or a baseline's own; (0, 3) when it ranked by quality alone, e.g. fixed-view's
+        visible-target fallback); before that, the best hypothesis' A^(k*) of the latest step. None
+        without a perception state or hypothesis."""
+        if self._grasp_affordance is not None:
             return self._grasp_affordance
         if self._state is None or not self._state.hypotheses:
             return None
@@ -172,7 +173,9 @@ class Session:
         over the episode). A malformed frame raises InvalidObservationError and is not kept."""
         if not isinstance(obs, Observation):
             raise InvalidObservationError(f"expected an atap.observation.Observation, got {type(obs).__name__}")
+        obs.validate()           # shapes, dtypes and poses first: a malformed frame is reported as such
         m = self.masks.masks(obs, self.task)
+        self.notes.extend(f"frame {len(self.frames)} masks: {n}" for n in getattr(m, "notes", ()))
         self.perception.add_frame(obs, m.target, m.others)
 
     # ------------------------------------------------------------------ the loop
@@ -259,6 +262,7 @@ class Session:
         except PerceptionError as e:
             cands = []
             rec.notes.append(f"grasp-aware: no grasp proposals ({e}); views scored without the grasp term")
+        rec.notes.extend(f"grasp-aware probe: {n}" for n in probe.notes)
         cfg = self.config
         sup = grasp_support(cands, A_ver, cfg.ranking.affordance_gate, cfg.grasp_aware_top, self.frames,
                             cfg.planner.eps_d, cfg.grasp_aware_min_quality)
@@ -360,8 +364,16 @@ class Session:
             vids = np.argmin(np.linalg.norm(imagined[:, None] - cams[None], axis=2), axis=1)
             points = np.concatenate([points, imagined])
             view_ids = np.concatenate([view_ids, vids]).astype(view_ids.dtype)
-        cands = self.grasp_generator.generate(points, self.scene_points(), self.rng,
-                                              camera_positions=cams, view_ids=view_ids, **hints)
+        generate = getattr(self.grasp_generator, "generate_with_info", None)
+        if generate is None:                                 # a user generator with the protocol's generate only
+            cands, info = self.grasp_generator.generate(points, self.scene_points(), self.rng, camera_positions=cams,
+                                                        view_ids=view_ids, **hints), {}
+        else:
+            cands, info = generate(points, self.scene_points(), self.rng, camera_positions=cams, view_ids=view_ids,
+                                   **hints)
+        if not cands:
+            rec.notes.append(f"grasp generator {self.grasp_generator.kind}: no candidate "
+                             f"({info.get('reason', 'no reason given')})")
         return self._score_across_hypotheses(cands, rec)
 
     def grasp_candidates(self) -> tuple[list, np.ndarray]:

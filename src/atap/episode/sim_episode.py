@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from atap.episode.decisions import GraspDecision, NextView
-from atap.errors import AtapError, GroundTruthAccessError
+from atap.errors import AtapError, ConfigError, GroundTruthAccessError, MissingDependencyError
 from atap.sim.grasp_exec import GraspExecConfig, execute_grasp
 from atap.sim.gt_visibility import affordance_visibility
 
@@ -122,15 +122,22 @@ def drive_session(session, world, progress=None, max_frames: int | None = None,
     return decision, poses
 
 
-def run_session_in_world(world, scene, method, config, instruction: str | None = None, progress=None,
-                         observers=()):
-    """Drive a method's session in the world until its grasp decision; returns (session, decision,
-    camera_poses). observers: called with each step's StepSnapshot (:mod:`atap.episode.snapshot`)."""
+def start_session_in_world(world, scene, method, config, instruction: str | None = None, observers=()):
+    """A method's session on the world's initial frame (the instruction defaults to the scene task's).
+    observers: called with each step's StepSnapshot (:mod:`atap.episode.snapshot`)."""
     from atap.episode.methods import build_method
 
     session = build_method(method, config, world, scene).start(instruction or scene.task.instruction, world.observe())
     for fn in observers:
         session.add_observer(fn)
+    return session
+
+
+def run_session_in_world(world, scene, method, config, instruction: str | None = None, progress=None,
+                         observers=()):
+    """Drive a method's session in the world until its grasp decision; returns (session, decision,
+    camera_poses). observers: see :func:`start_session_in_world`."""
+    session = start_session_in_world(world, scene, method, config, instruction, observers)
     decision, poses = drive_session(session, world, progress)
     return session, decision, poses
 
@@ -142,14 +149,18 @@ def gt_grasp_decision(world, scene, exec_cfg=None) -> GraspDecision:
     from atap.sim.gt_grasps import gt_affordance_grasps
 
     g = scene.gt_grasp
-    if g is None:
-        grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1,
-                                      exec_cfg=exec_cfg)
-        if not grasps:
-            return GraspDecision(None, 0.0, 0.0, {}, "gt-mesh", ok=False, reason="no GT grasp passed the checks",
-                                 step=0, termination="gt")
-        g = grasps[0]
-    return GraspDecision(g.T_base_grasp, g.width, g.quality, {}, "gt-mesh", step=0, termination="gt")
+    if g is not None:
+        return GraspDecision(g.T_base_grasp, g.width, g.quality, {}, "gt-mesh", step=0, termination="gt",
+                             reason="the GT grasp whose execution proved the scene solvable")
+    grasps = gt_affordance_grasps(world, scene.target_id, seed=scene.seed, max_checked=25, max_feasible=1,
+                                  exec_cfg=exec_cfg)
+    if not grasps:
+        return GraspDecision(None, 0.0, 0.0, {}, "gt-mesh", ok=False, reason="no GT grasp passed the checks",
+                             step=0, termination="gt")
+    g = grasps[0]
+    return GraspDecision(g.T_base_grasp, g.width, g.quality, {}, "gt-mesh", step=0, termination="gt",
+                         reason="fallback: the scene has no execution-verified GT grasp; re-planned on the GT mesh "
+                                "(not verified by execution)")
 
 
 def run_episode(world, scene, method: str = "atap", config=None, instruction: str | None = None,
@@ -163,20 +174,21 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     config = config or ATAPConfig()
     t0 = time.perf_counter()
     target = scene.target_id
-    session, decision, poses, perception_ok, notes = None, None, [], True, []
+    session, decision, poses, error, notes = None, None, [], None, []
     try:
         if method == "gt-grasp":
             decision, poses = gt_grasp_decision(world, scene, exec_cfg), [world.camera_pose()]
             gt_planning = time.perf_counter() - t0
         else:
-            session, decision, poses = run_session_in_world(world, scene, method, config, instruction, progress,
-                                                            observers)
-    except GroundTruthAccessError:
-        raise
+            session = start_session_in_world(world, scene, method, config, instruction, observers)
+            decision, poses = drive_session(session, world, progress)
+    except (GroundTruthAccessError, ConfigError, MissingDependencyError):
+        raise       # a broken setup, not an episode outcome: the benchmark records an error row
     except AtapError as e:
-        perception_ok = False
-        notes.append(f"{type(e).__name__}: {e}")
-        poses = poses or [world.camera_pose()]
+        error = f"{type(e).__name__}: {e}"
+        notes.append(f"episode stopped: {error}")
+        poses = [f.T_base_cam for f in session.frames] if session is not None and session.frames else \
+            [world.camera_pose()]
     loop_time = time.perf_counter() - t0
     vis = affordance_visibility(world, target, poses)
     # the affordance the grasp was ranked with (ATAP: A_ver or its fallback; baselines: theirs)
@@ -188,13 +200,15 @@ def run_episode(world, scene, method: str = "atap", config=None, instruction: st
     if execute and isinstance(decision, GraspDecision) and decision.ok:
         outcome = execute_grasp(world, decision.T_base_grasp, decision.width, target, cfg=exec_cfg or GraspExecConfig())
     exec_time = time.perf_counter() - t1
-    stage, reason = classify_failure(gt_affordance, decision, outcome, perception_ok, predicted)
+    stage, reason = classify_failure(gt_affordance, decision, outcome, error is None, predicted)
+    if stage == "target_localisation" and error is not None:
+        reason = f"{reason}: {error}"
     timings: dict = {"loop": loop_time, "execution": exec_time, "total": time.perf_counter() - t0}
     trace = [r.to_dict() for r in session.trace] if session is not None else []
     if method == "gt-grasp" and isinstance(decision, GraspDecision):
         trace = [{"t": 0, "n_frames": 1, "decision": "grasp", "termination": "gt",
                   "timings": {"gt_planning": gt_planning},
-                  "notes": [f"gt-grasp (ORACLE): GT-planned grasp on the GT mesh; {decision.reason or 'found'}"]}]
+                  "notes": [f"gt-grasp (ORACLE): GT-planned grasp on the GT mesh; {decision.reason}"]}]
     for rec in trace:
         for k, v in rec["timings"].items():
             timings[f"stage.{k}"] = timings.get(f"stage.{k}", 0.0) + float(v)

@@ -325,8 +325,8 @@ class ContactGraspNetGenerator:
 
     def generate_with_info(self, target_points: np.ndarray, scene_points: np.ndarray | None,
                            rng: np.random.Generator, *, camera_positions: np.ndarray | None = None,
-                           view_ids: np.ndarray | None = None, T_base_cam: np.ndarray | None = None
-                           ) -> tuple[list[GraspCandidate], dict[str, Any]]:
+                           view_ids: np.ndarray | None = None, T_base_cam: np.ndarray | None = None,
+                           frames=None, focus_points=None) -> tuple[list[GraspCandidate], dict[str, Any]]:
         """Like :meth:`generate`, plus per-stage counts, timings and, when empty, ``reason``."""
         cfg = self.config
         t0 = time.perf_counter()

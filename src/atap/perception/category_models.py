@@ -80,6 +80,8 @@ class _Fit:
     T_base_canon: np.ndarray
     pivot: np.ndarray
     family: str
+    fallback: str = ""
+    """Non-empty when the fit is a stand-in, not fitted to the points: what was used instead."""
 
 
 class MugModel:
@@ -161,7 +163,8 @@ class MugModel:
             c = P[:, :2].mean(0)
             q = dict(q0, height=float(max(height, 0.03)))
             fits.append(_Fit(q, make_T(np.eye(3), [c[0], c[1], support]), np.array([0.0, 0.0, q["height"] / 2]),
-                             "upright"))
+                             "upright", fallback="no upright or lying fit to the observed points; the prior mean, "
+                                                "upright at the footprint centre"))
         return fits
 
     @staticmethod

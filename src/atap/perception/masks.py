@@ -356,7 +356,7 @@ class GeometricSegmenter:
         h, w = obs.shape
         if task.target_category != self._category:  # a new task: choose the target afresh
             self._last_centroid, self._category = None, task.target_category
-        target_idx = None
+        target_idx, notes = None, []
         tracking = self._last_centroid is not None and self.params.track_radius is not None
         if tracking and seg.clusters:
             target_idx = self._track(seg.clusters)
@@ -365,6 +365,9 @@ class GeometricSegmenter:
             best = int(np.argmax(scores))  # first (largest) cluster wins ties
             if self.min_score is None or scores[best] >= self.min_score:
                 target_idx = best
+                if scores[best] <= 0:
+                    notes.append(f"fallback: no cluster is a plausible {task.target_category} (size or shape fit "
+                                 f"failed on all {len(seg.clusters)}); took the largest as the target")
         if target_idx is None:
             target = np.zeros((h, w), bool)
         else:
@@ -372,7 +375,7 @@ class GeometricSegmenter:
             self._last_centroid = seg.clusters[target_idx].centroid
         others = [c.mask for i, c in enumerate(seg.clusters) if i != target_idx]
         labels = [f"cluster-{i}" for i in range(len(seg.clusters)) if i != target_idx]
-        return SceneMasks(target=target, others=others, other_labels=labels)
+        return SceneMasks(target=target, others=others, other_labels=labels, notes=notes)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -160,6 +160,8 @@ class PerceptionPipeline:
         if not comps:
             raise PerceptionError(f"shape prior returned no completion for category {cat!r}")
         timings["completion"] = time.perf_counter() - t
+        notes += [f"completion {i}: fallback: {c.params['fallback']}" for i, c in enumerate(comps)
+                  if c.params.get("fallback")]
 
         t = time.perf_counter()
         gamma = self.config.affordance.gamma_for(cat)

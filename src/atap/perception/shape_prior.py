@@ -26,7 +26,8 @@ Canonical frames: see :mod:`atap.perception.category_models`.
 Each completion's ``params`` also carries the fit's pose guess — ``T_base_canon_init`` (4×4 nested
 list, canonical → base), ``pivot`` (canonical point the registration sweep rotates about),
 ``pose_family`` ("upright" / "lying" / "flat") and ``support_height`` — which registration uses as
-its initial guess.
+its initial guess — and, when the fit or the support height is a stand-in, ``fallback`` (what was used;
+the pipeline copies it into the trace notes).
 """
 
 from __future__ import annotations
@@ -151,6 +152,12 @@ class ParametricShapePrior:
                           "T_base_canon_init": fit.T_base_canon.tolist(), "pivot": fit.pivot.tolist(),
                           "pose_family": fit.family, "support_height": float(support),
                           "support_source": how, "draw": d, "prior": "parametric"}
+                fallbacks = [fit.fallback] if fit.fallback else []
+                if frames and how.startswith("lowest target point"):
+                    fallbacks.append("too few support pixels around the target in the frames; support height = the "
+                                     "target's lowest point")
+                if fallbacks:
+                    params["fallback"] = "; ".join(fallbacks)
                 out.append(Completion(points=pts, normals=nrm, part_labels=lab, part_names=tuple(model.part_names),
                                       category=category, mesh_vertices=V, mesh_faces=F, params=params))
         return out

@@ -44,6 +44,8 @@ class SceneMasks:
     target: np.ndarray
     others: list[np.ndarray]
     other_labels: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    """Fallbacks the mask provider took on this frame (the session copies them into the episode notes)."""
 
 
 @dataclass(frozen=True)
