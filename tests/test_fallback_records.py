@@ -165,3 +165,11 @@ def test_the_evaluated_affordance_is_the_one_the_grasp_was_ranked_with(mug_scene
     session._grasp_affordance = np.zeros((0, 3))          # a baseline that ranked by quality alone
     assert session.predicted_affordance().shape == (0, 3)
 
+
+
+@pytest.mark.parametrize("override", ["mask_provider=bogus", "grasp_generator=bogus", "task_parser=bogus"])
+def test_a_benchmark_with_a_bad_component_id_fails_before_any_episode(override):
+    from atap.eval.bench import plan_episodes
+
+    with pytest.raises(ConfigError, match="bogus"):
+        plan_episodes(["mug-pour"], [0], ["fixed-view", "atap"], ATAPConfig().with_overrides([override]))

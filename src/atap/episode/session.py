@@ -75,6 +75,16 @@ def grasp_generator_for(config: ATAPConfig):
     return make_grasp_generator(config.grasp_generator, **options)
 
 
+def check_setup(config: ATAPConfig) -> None:
+    """Build the components ``config`` names (task parser, mask provider, perception, grasp generator)
+    once, without a world: a bad id or a missing extra raises ConfigError / MissingDependencyError
+    here, before a benchmark runs any episode with it."""
+    make_task_parser(config.task_parser)
+    make_mask_provider(config.mask_provider)
+    PerceptionPipeline(config.perception)
+    grasp_generator_for(config)
+
+
 @dataclass
 class StepRecord:
     """One planning step of the trace (JSON-able via to_dict)."""

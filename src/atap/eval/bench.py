@@ -98,13 +98,15 @@ def load_study_config(path: str | None, overrides: list[str] | None = None):
 def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config=None,
                   objects_file: str | None = None, with_trace: bool = False,
                   rrd_dir: str | None = None, sim=None, scene_cache: str | None = None) -> list[EpisodeSpec]:
-    """The episodes of a study in a fixed order (task, seed, method); validates ids up front. Each
+    """The episodes of a study in a fixed order (task, seed, method); validates ids and each method's
+    components (:func:`atap.episode.session.check_setup`) up front. Each
     episode carries its method's effective config (:func:`atap.episode.methods.effective_config`) and
     the world ``sim`` (SimConfig, defaults when None), hashed together, so an override of one
     baseline's section re-runs only that baseline and a changed world re-runs everything. scene_cache:
     a directory where the methods of one (task, seed) share its drawn scene (same rows, drawn once)."""
     from atap.episode.config import ATAPConfig
     from atap.episode.methods import METHODS, effective_config
+    from atap.episode.session import check_setup
     from atap.sim.scene_types import TASKS
     from atap.sim.sim_config import SimConfig
 
@@ -123,6 +125,8 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
     rrd_dir = os.path.abspath(rrd_dir) if rrd_dir else None
     scene_cache = os.path.abspath(scene_cache) if scene_cache else None
     effective = {m: effective_config(m, config) for m in methods}
+    for cfg in {c.hash(): c for c in effective.values()}.values():
+        check_setup(cfg)            # a bad generator / provider id or a missing extra fails here, not per episode
     dicts = {m: c.to_dict() for m, c in effective.items()}
     cfgs = {m: (d, study_hash(d, sim_dict)) for m, d in dicts.items()}
     seen, specs = set(), []
