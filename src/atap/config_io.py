@@ -12,6 +12,7 @@ fields only: the kernels it configures take the values as required arguments.
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import json
 import types
@@ -54,7 +55,7 @@ class DictConfig:
         if unknown:
             raise ConfigError(f"{cls.__name__}: unknown keys {unknown}; valid keys: {sorted(known)}")
         kw: dict[str, Any] = {}
-        hints = typing.get_type_hints(cls)
+        hints = _type_hints(cls)
         for name, value in d.items():
             section = _section_type(known[name])
             if section is not None and not isinstance(value, section):
@@ -65,6 +66,7 @@ class DictConfig:
 
 
 _SCALARS = (bool, int, float, str)
+_type_hints = functools.cache(typing.get_type_hints)   #: field types per config class, resolved once
 
 
 def _scalar(owner: str, name: str, hint, value):

@@ -83,7 +83,7 @@ class ATAPConfig(DictConfig):
     """Breyer et al. 2022's stop on the best grasp's quality: with grasp-aware verification, a top
     on-affordance grasp supports the stop only when its quality s (after the hypotheses' q_H) is at
     least this; below it the loop keeps looking until the budget T. 0 = support by observed contacts only
-    (the ``e32d263`` freeze). 0.88 was chosen on dev rows only (README, "A quality bar on the grasp-aware stop")."""
+    (the ``e32d263`` freeze). 0.88 was chosen on dev rows only (``docs/results/history.md``, "A quality bar on the grasp-aware stop")."""
     feasibility: str = "perceived"
     """Robot model of the benchmark's non-oracle methods: "perceived" (Panda IK from the URDF, hand /
     approach-sweep collisions with the observed points and the arm links against them voxelised:

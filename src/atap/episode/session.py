@@ -185,7 +185,7 @@ class Session:
             raise InvalidObservationError(f"expected an atap.observation.Observation, got {type(obs).__name__}")
         obs.validate()           # shapes, dtypes and poses first: a malformed frame is reported as such
         m = self.masks.masks(obs, self.task)
-        self.notes.extend(f"frame {len(self.frames)} masks: {n}" for n in getattr(m, "notes", ()))
+        self.notes.extend(f"frame {len(self.frames)} masks: {n}" for n in m.notes)
         self.perception.add_frame(obs, m.target, m.others)
 
     # ------------------------------------------------------------------ the loop
@@ -374,15 +374,12 @@ class Session:
             vids = np.argmin(np.linalg.norm(imagined[:, None] - cams[None], axis=2), axis=1)
             points = np.concatenate([points, imagined])
             view_ids = np.concatenate([view_ids, vids]).astype(view_ids.dtype)
-        generate = getattr(self.grasp_generator, "generate_with_info", None)
-        if generate is None:                                 # a user generator with the protocol's generate only
-            cands, info = self.grasp_generator.generate(points, self.scene_points(), self.rng, camera_positions=cams,
-                                                        view_ids=view_ids, **hints), {}
-        else:
-            cands, info = generate(points, self.scene_points(), self.rng, camera_positions=cams, view_ids=view_ids,
-                                   **hints)
+        gen, args = self.grasp_generator, (points, self.scene_points(), self.rng)
+        kw = dict(camera_positions=cams, view_ids=view_ids, **hints)
+        cands, info = (gen.generate_with_info(*args, **kw) if hasattr(gen, "generate_with_info")
+                       else (gen.generate(*args, **kw), {}))      # a user generator with the protocol's generate only
         if not cands:
-            rec.notes.append(f"grasp generator {self.grasp_generator.kind}: no candidate "
+            rec.notes.append(f"grasp generator {gen.kind}: no candidate "
                              f"({info.get('reason', 'no reason given')})")
         return self._score_across_hypotheses(cands, rec)
 

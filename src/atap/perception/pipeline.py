@@ -160,8 +160,11 @@ class PerceptionPipeline:
         if not comps:
             raise PerceptionError(f"shape prior returned no completion for category {cat!r}")
         timings["completion"] = time.perf_counter() - t
-        notes += [f"completion {i}: fallback: {c.params['fallback']}" for i, c in enumerate(comps)
-                  if c.params.get("fallback")]
+        fallbacks: dict[str, list[str]] = {}        # one note per stand-in, naming the completions it applies to
+        for i, c in enumerate(comps):
+            if c.params.get("fallback"):
+                fallbacks.setdefault(c.params["fallback"], []).append(str(i))
+        notes += [f"completion(s) {', '.join(ids)}: fallback: {msg}" for msg, ids in fallbacks.items()]
 
         t = time.perf_counter()
         gamma = self.config.affordance.gamma_for(cat)
