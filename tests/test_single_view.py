@@ -14,9 +14,9 @@ from atap.geometry.transforms import apply
 from atap.grasping.config import SingleViewConfig
 from atap.grasping.gripper import hand_min_height
 from atap.grasping.ranking import rank_grasps
-from atap.grasping.single_view import (SingleViewGraspGenerator, contact_alignment, cross_section_runs,
-                                      narrowest_share, orientation_set, principal_axes,
-                                      table_clamped_depths)
+from atap.grasping.section_geometry import (contact_alignment, cross_section_runs, narrowest_share,
+                                           orientation_set, principal_axes, table_clamped_depths)
+from atap.grasping.single_view import SingleViewGraspGenerator, best_per_seed, most_promising
 
 
 def _view(mesh: trimesh.Trimesh, T_base_cam: np.ndarray):
@@ -314,3 +314,15 @@ def test_part_too_low_gives_no_grasp_and_says_why():
     sticker = np.c_[g, np.full(len(g), 0.0005)]                # 0.5 mm above the table
     grasps, info = SingleViewGraspGenerator().generate_with_info(sticker, None, np.random.default_rng(0))
     assert grasps == [] and "below the table" in info["reason"]
+
+
+def test_most_promising_and_best_per_seed_keep_the_best_of_each_seed():
+    seed_of = np.array([0, 0, 0, 1, 1, 2])
+    pre = np.array([0.1, 0.9, 0.5, 0.3, 0.8, 0.2])
+    live = np.array([0, 1, 2, 3, 4])                                  # pose 5 has no section
+    np.testing.assert_array_equal(most_promising(live, pre, seed_of, 2), [1, 2, 3, 4])
+    np.testing.assert_array_equal(most_promising(live, pre, seed_of, 1), [1, 4])
+    assert len(most_promising(live[:0], pre, seed_of, 2)) == 0
+    s = np.array([0.2, 0.7, 0.6, 0.9, 0.1, 0.4])
+    np.testing.assert_array_equal(best_per_seed(s, seed_of, 1), [3, 1, 5])   # one per seed, by s
+    np.testing.assert_array_equal(best_per_seed(s, seed_of, 2), [3, 1, 2, 5, 4])

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, points_in_gripper
-from atap.grasping.single_view import contact_alignment
+from atap.grasping.section_geometry import contact_alignment
 from atap.grasping.types import GraspCandidate
 
 
