@@ -28,8 +28,9 @@ Quality s ∈ [0, 1] (the paper's s_AG slot):
     minimum taken over every cut with a section before the collision tests: where only oblique cuts
     fit between the clutter, they keep their low score; q_antipodal = per contact, the best |n · b| of
     the observed (or imagined) target points within ``contact_band`` of that end of the section, the
-    worse contact counted (:func:`contact_alignment`: walls square to the closing axis, GPD's friction
-    cone with the normals the views saw; a rim or top face seen at an end scores near 0).
+    worse contact counted (:func:`~atap.grasping.section_geometry.contact_alignment`: walls square to
+    the closing axis, GPD's friction cone with the normals the views saw; a rim or top face seen at an
+    end scores near 0).
 With ``success_model`` set, s is instead a learned p(success) of these terms, the width and the pose
 (:mod:`atap.grasping.success_model`).
 """
