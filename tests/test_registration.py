@@ -13,8 +13,9 @@ from atap.perception.completion_mesh import sample_surface
 from atap.perception.config import RegistrationConfig
 from atap.perception.hypotheses import RawHypothesis, select_hypotheses
 from atap.perception.pipeline import PerceptionPipeline
-from atap.perception.registration import (ObservedScene, ghost_points, hypothesis_entropy, hypothesis_weights,
-                                          registration_reliability, scaled_icp, sim_scale, umeyama)
+from atap.perception.registration import (ObservedScene, distinct_starts, ghost_points, hypothesis_entropy,
+                                          hypothesis_weights, registration_reliability, scaled_icp, sim_scale,
+                                          umeyama)
 from atap.perception.types import TaskSpec
 
 from synthetic import flat_tool_trial, lying_mug_trial, mug_trial, render, rot_z, top_view_pose
@@ -337,3 +338,11 @@ def test_pipeline_degenerate_tiny_targets_never_crash_untyped():
                 assert len(st.hypotheses) >= 1
             except AtapError:
                 pass
+
+
+def test_distinct_starts_keeps_the_best_pose_of_each_affordance_placement():
+    rho0 = np.array([0.5, 0.9, 0.8, 0.1, 0.7])
+    aff_c = np.array([[0, 0, 0], [0.1, 0, 0], [0.101, 0, 0], [0.3, 0, 0], [0, 0.002, 0]], float)
+    np.testing.assert_array_equal(distinct_starts(rho0, aff_c, 0.01, 5), [1, 4, 3])   # 2 ~ 1, 0 ~ 4
+    np.testing.assert_array_equal(distinct_starts(rho0, aff_c, 0.01, 2), [1, 4])
+    np.testing.assert_array_equal(distinct_starts(rho0, aff_c, 0.0, 5), [1, 2, 4, 0, 3])

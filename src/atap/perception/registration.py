@@ -280,6 +280,28 @@ class RegistrationResult:
     notes: list[str] = field(default_factory=list)
 
 
+def distinct_starts(rho0: np.ndarray, aff_c: np.ndarray, min_dist: float, n: int) -> np.ndarray:
+    """Indices of up to n coarse poses, best coarse ρ (M,) first, whose affordance centroids aff_c
+    (M, 3) lie at least min_dist apart (NMS on where each pose puts the affordance)."""
+    starts: list[int] = []
+    for i in np.argsort(-rho0, kind="stable"):
+        if all(np.linalg.norm(aff_c[i] - aff_c[j]) >= min_dist for j in starts):
+            starts.append(int(i))
+        if len(starts) >= n:
+            break
+    return np.array(starts)
+
+
+def _as_hypothesis(h: RawHypothesis, completions: Sequence[Completion], merged: int) -> Hypothesis:
+    """The kept RawHypothesis as a Hypothesis: its similarity S split into the rigid T_reg and scale α."""
+    alpha = float(sim_scale(h.S))
+    T = np.eye(4)
+    T[:3, :3] = h.S[:3, :3] / alpha
+    T[:3, 3] = h.S[:3, 3]
+    return Hypothesis(T_reg=T, alpha=alpha, F=h.F, G=h.G, R=h.R, rho=h.rho, points=h.points,
+                      affordance_points=h.aff_points, completion=completions[h.completion_index], merged=merged)
+
+
 class MultiHypothesisRegistration:
     """Registers completions to the observed cloud and keeps top-K affordance-placement hypotheses."""
 
@@ -296,6 +318,31 @@ class MultiHypothesisRegistration:
         G = ghost.mean(1)
         rho = registration_reliability(F, G, R, cfg.lambda_G, cfg.lambda_R)
         return F, G, R, rho, ghost
+
+    def _refined_hypotheses(self, ci: int, comp: Completion, P: np.ndarray, amask: np.ndarray, obs: np.ndarray,
+                            obs_coarse: np.ndarray, scene: ObservedScene, rng: np.random.Generator
+                            ) -> list[RawHypothesis]:
+        """Coarse poses of completion ``ci`` (points P (N, 3), affordance mask (N,)), scored on a
+        subsample; the ``n_fine`` best distinct starts refined by scaled ICP (ghost points left out),
+        then scored on all points: one RawHypothesis per start."""
+        cfg = self.config
+        tree = cKDTree(P)
+        sub = np.sort(rng.choice(len(P), min(cfg.coarse_points, len(P)), replace=False))
+        S0 = coarse_poses(comp, cfg.n_yaw, cfg.flips, obs.mean(0))
+        _, _, _, rho0, _ = self._score(S0, P[sub], tree, obs_coarse, scene)
+        aff_c = _sim_apply(S0, np.broadcast_to(P[amask].mean(0, keepdims=True), (len(S0), 1, 3)))[:, 0]
+        starts = distinct_starts(rho0, aff_c, 0.5 * cfg.merge_tol, cfg.n_fine)
+        ghost0 = ghost_points(_sim_apply(S0[starts], np.broadcast_to(P, (len(starts),) + P.shape)), scene,
+                              cfg.ghost_support_radius, cfg.ghost_depth_margin)      # (B, N)
+        ghost0[ghost0.sum(1) > len(P) - 10] = False  # (nearly) all ghosts: fit with all points
+        S, iters = scaled_icp(obs, P, S0[starts], cfg, tree, exclude=ghost0)
+        F, G, R, rho, ghost = self._score(S, P, tree, obs, scene)
+        X = _sim_apply(S, np.broadcast_to(P, (len(S),) + P.shape))
+        A = affordance_hypotheses(X, amask)                                                 # Eq. (2)
+        return [RawHypothesis(S=S[b], F=float(F[b]), G=float(G[b]), R=float(R[b]), rho=float(rho[b]),
+                              aff_ghost=float(ghost[b][amask].mean()), completion_index=ci,
+                              aff_points=A[b], points=X[b], icp_iters=int(iters[b]), coarse_rho=float(rho0[i]))
+                for b, i in enumerate(starts)]
 
     def register(self, completions: Sequence[Completion], affordance_masks: Sequence[np.ndarray],
                  observed: np.ndarray, frames: Sequence[Observation]) -> RegistrationResult:
@@ -326,42 +373,9 @@ class MultiHypothesisRegistration:
             if not amask.any():
                 notes.append(f"completion {ci}: no point reaches γ; hypotheses merged by the whole shape")
                 amask = np.ones(len(P), bool)
-            tree = cKDTree(P)
-            sub = np.sort(rng.choice(len(P), min(cfg.coarse_points, len(P)), replace=False))
-            S0 = coarse_poses(comp, cfg.n_yaw, cfg.flips, obs.mean(0))
-            _, _, _, rho0, _ = self._score(S0, P[sub], tree, obs_coarse, scene)
-            # distinct coarse starts (NMS at merge_tol / 2 on the affordance centroid), best coarse ρ first
-            aff_c = _sim_apply(S0, np.broadcast_to(P[amask].mean(0, keepdims=True), (len(S0), 1, 3)))[:, 0]
-            starts: list[int] = []
-            for i in np.argsort(-rho0, kind="stable"):
-                if all(np.linalg.norm(aff_c[i] - aff_c[j]) >= 0.5 * cfg.merge_tol for j in starts):
-                    starts.append(int(i))
-                if len(starts) >= cfg.n_fine:
-                    break
-            starts = np.array(starts)
-            ghost0 = ghost_points(_sim_apply(S0[starts], np.broadcast_to(P, (len(starts),) + P.shape)), scene,
-                                  cfg.ghost_support_radius, cfg.ghost_depth_margin)      # (B, N)
-            ghost0[ghost0.sum(1) > len(P) - 10] = False  # (nearly) all ghosts: fit with all points
-            S, iters = scaled_icp(obs, P, S0[starts], cfg, tree, exclude=ghost0)
-            F, G, R, rho, ghost = self._score(S, P, tree, obs, scene)
-            X = _sim_apply(S, np.broadcast_to(P, (len(S),) + P.shape))
-            A = affordance_hypotheses(X, amask)                                                 # Eq. (2)
-            for b, i in enumerate(starts):
-                raw.append(RawHypothesis(S=S[b], F=float(F[b]), G=float(G[b]), R=float(R[b]), rho=float(rho[b]),
-                                         aff_ghost=float(ghost[b][amask].mean()), completion_index=ci,
-                                         aff_points=A[b], points=X[b], icp_iters=int(iters[b]),
-                                         coarse_rho=float(rho0[i])))
+            raw += self._refined_hypotheses(ci, comp, P, amask, obs, obs_coarse, scene, rng)
         order, counts, dropped, sel_notes = select_hypotheses(raw, cfg)
         notes += sel_notes
-        hyps = []
-        for i, m in zip(order, counts):
-            h = raw[i]
-            alpha = float(sim_scale(h.S))
-            T = np.eye(4)
-            T[:3, :3] = h.S[:3, :3] / alpha
-            T[:3, 3] = h.S[:3, 3]
-            hyps.append(Hypothesis(T_reg=T, alpha=alpha, F=h.F, G=h.G, R=h.R, rho=h.rho, points=h.points,
-                                   affordance_points=h.aff_points, completion=completions[h.completion_index],
-                                   merged=m))
+        hyps = [_as_hypothesis(raw[i], completions, m) for i, m in zip(order, counts)]
         w = hypothesis_weights([h.rho for h in hyps], cfg.sigma_scale, cfg.sigma_floor)
         return RegistrationResult(hyps, w, hypothesis_entropy(w), raw, dropped, notes)
