@@ -132,7 +132,7 @@ def test_splits_are_disjoint_dev_and_held_out_test_seeds():
     assert splits["dev"] == set(range(100)) and splits["test"] == set(range(1000, 1100))
     assert splits["test2"] == set(range(1100, 1200)) and splits["test3"] == set(range(1200, 1300))
     assert splits["test4"] == set(range(1300, 1400)) and splits["test5"] == set(range(1400, 1500))
-    assert splits["test6"] == set(range(1500, 1600))
+    assert splits["test6"] == set(range(1500, 1600)) and splits["test7"] == set(range(1600, 1700))
     names = sorted(splits)
     assert all(not splits[a] & splits[b] for i, a in enumerate(names) for b in names[i + 1:])
 

@@ -100,9 +100,9 @@ def _csv(text: str) -> list[str]:
 #: reported table, run once with the parameters frozen (the paper: "all parameters are fixed before
 #: evaluation"). Each world takes test seeds no earlier run used; each later split continues the one
 #: before once its seeds are spent, declared before any run read it ("test2" and "test3" 2026-12-17,
-#: "test4" and "test5" 2026-12-18, "test6" 2026-12-18 before its run).
+#: "test4" and "test5" 2026-12-18, "test6" 2026-12-18 before its run, "test7" 2026-12-18 before its run).
 SPLITS = {"dev": "0-99", "test": "1000-1099", "test2": "1100-1199", "test3": "1200-1299", "test4": "1300-1399",
-          "test5": "1400-1499", "test6": "1500-1599"}
+          "test5": "1400-1499", "test6": "1500-1599", "test7": "1600-1699"}
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
