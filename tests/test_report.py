@@ -232,3 +232,14 @@ def test_report_on_a_seed_subset(results):
     assert len(load_rows(results, {0, 1})) < len(load_rows(results))
     assert cli_main(["report", str(results)]) == 0
     assert "seeds 0–3" in (results / "table.md").read_text()
+
+
+def test_report_on_a_method_subset(results, capsys):
+    """`atap report DIR --methods a,b`: only those methods' rows; an id with no rows is a clear error."""
+    assert cli_main(["report", str(results), "--methods", "atap-single-hyp"]) == 0
+    table = (results / "table.md").read_text()
+    assert "`atap-single-hyp`" in table and "| `atap` |" not in table
+    assert {r["method"] for r in load_rows(results, methods={"atap"})} == {"atap"}
+    assert cli_main(["report", str(results), "--methods", "atap,recon-nbv"]) != 0
+    err = capsys.readouterr().err
+    assert "recon-nbv" in err and "it holds atap,atap-single-hyp" in err

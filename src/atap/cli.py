@@ -135,8 +135,14 @@ def cmd_report(args: argparse.Namespace) -> int:
     from atap.eval.targets import write_targets
 
     seeds = set(args.seeds) if args.seeds is not None else None
-    written = write_report(args.results, seeds)
-    written += write_targets(load_rows(args.results, seeds), Path(args.results), args.results)
+    methods = set(args.methods.split(",")) if args.methods else None
+    if methods and (Path(args.results) / "results.jsonl").exists():
+        present = {r["method"] for r in load_rows(args.results, seeds)}
+        if methods - present:
+            raise ConfigError(f"--methods {','.join(sorted(methods - present))}: no such rows in {args.results}; "
+                              f"it holds {','.join(sorted(present))}")
+    written = write_report(args.results, seeds, methods)
+    written += write_targets(load_rows(args.results, seeds, methods), Path(args.results), args.results)
     print(json.dumps({"results": args.results, "written": [str(p) for p in written]}))
     return 0
 
@@ -224,6 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("results", help="results directory written by `atap bench`")
     s.add_argument("--seeds", type=_seeds, default=None,
                    help="report only these seeds, e.g. the complete blocks of a study still running (1000-1029)")
+    s.add_argument("--methods", default=None,
+                   help="report only these comma-separated method ids (e.g. the methods one split ran)")
     s.set_defaults(func=cmd_report)
     return p
 

@@ -113,12 +113,13 @@ def is_scene_error(row: dict) -> bool:
 
 
 # ---------------------------------------------------------------------------------------- loading
-def load_rows(results_dir: str | Path, seeds=None) -> list[dict]:
-    """Rows of results_dir/results.jsonl (only those of ``seeds`` when given) sorted by key, each with a
-    "variant" label added: the method id, plus "@config_hash" (and objects sha) when the file holds
-    several configs of that method."""
+def load_rows(results_dir: str | Path, seeds=None, methods=None) -> list[dict]:
+    """Rows of results_dir/results.jsonl (only those of ``seeds`` / ``methods`` when given) sorted by key,
+    each with a "variant" label added: the method id, plus "@config_hash" (and objects sha) when the
+    file holds several configs of that method."""
     res = read_results(Path(results_dir) / RESULTS_FILE)
-    rows = [dict(res.rows[k]) for k in sorted(res.rows) if seeds is None or res.rows[k]["seed"] in seeds]
+    rows = [dict(r) for _, r in sorted(res.rows.items())
+            if (seeds is None or r["seed"] in seeds) and (methods is None or r["method"] in methods)]
     configs = defaultdict(set)
     for r in rows:
         configs[r["method"]].add((r.get("config_hash"), r.get("objects_sha")))
@@ -479,14 +480,14 @@ def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
 
 
 # ---------------------------------------------------------------------------------------- entry
-def write_report(results_dir: str | Path, seeds=None) -> list[Path]:
-    """Write every report file into ``results_dir`` (on the rows of ``seeds`` only, when given)."""
+def write_report(results_dir: str | Path, seeds=None, methods=None) -> list[Path]:
+    """Write every report file into ``results_dir`` (on the rows of ``seeds`` / ``methods`` when given)."""
     from atap.errors import ConfigError
 
     out = Path(results_dir)
     if not (out / RESULTS_FILE).exists():
         raise ConfigError(f"no {RESULTS_FILE} in {str(out)!r}; run `atap bench --out {out}` first")
-    rows = load_rows(out, seeds)
+    rows = load_rows(out, seeds, methods)
     if not rows:
         raise ConfigError(f"{out / RESULTS_FILE} holds no complete rows")
     written = []
