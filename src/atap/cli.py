@@ -132,17 +132,19 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     from atap.eval.report import load_rows, write_report
+    from atap.eval.results import RESULTS_FILE
     from atap.eval.targets import write_targets
 
     seeds = set(args.seeds) if args.seeds is not None else None
     methods = set(args.methods.split(",")) if args.methods else None
-    if methods and (Path(args.results) / "results.jsonl").exists():
-        present = {r["method"] for r in load_rows(args.results, seeds)}
-        if methods - present:
-            raise ConfigError(f"--methods {','.join(sorted(methods - present))}: no such rows in {args.results}; "
-                              f"it holds {','.join(sorted(present))}")
+    rows = load_rows(args.results, seeds) if (Path(args.results) / RESULTS_FILE).exists() else []
+    present = {r["method"] for r in rows}
+    if rows and methods and methods - present:
+        raise ConfigError(f"--methods {','.join(sorted(methods - present))}: no such rows in {args.results}; "
+                          f"it holds {','.join(sorted(present))}")
     written = write_report(args.results, seeds, methods)
-    written += write_targets(load_rows(args.results, seeds, methods), Path(args.results), args.results)
+    rows = [r for r in rows if methods is None or r["method"] in methods]     # variants are per method
+    written += write_targets(rows, Path(args.results), args.results)
     print(json.dumps({"results": args.results, "written": [str(p) for p in written]}))
     return 0
 

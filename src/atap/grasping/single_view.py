@@ -356,7 +356,7 @@ class SingleViewGraspGenerator:
             res["ovl"].append(np.where(inrun, zt, -np.inf).max(axis=0) - np.where(inrun, zt, np.inf).min(axis=0))
             res["imag"].append((yl >= n_obs).astype(int) + (yh >= n_obs))
             res["anti"].append(contact_alignment(yt, inrun, lo, hi, normals, b[g[sel]], cfg.contact_band))
-        if not res["gsel"] or sum(len(v) for v in res["gsel"]) == 0:
+        if sum(len(v) for v in res["gsel"]) == 0:
             return None
         out = {k: np.concatenate(v) for k, v in res.items()}
         out["ovl"] = np.where(out["nsup"] > 0, out["ovl"], 0.0)           # no point in the run: no overlap
