@@ -198,3 +198,22 @@ def test_a_target_without_valid_depth_is_an_empty_mask_error_not_a_crash():
                      target=(1.0, 0.0, 0.3))
     with pytest.raises(PerceptionError, match="support plane"):
         ATAP(ATAPConfig()).start("pour some water", wall)
+
+
+def test_model_hint_leaves_out_the_support_under_the_target():
+    """A knife on a same-coloured rail clusters with it; once the registered knife model is hinted, the
+    target mask keeps the knife and drops the rail's side below the model's base (all but its top
+    ``hint_radius``, 1.5 of its 5 cm)."""
+    from atap.geometry.raycast import box_mesh
+
+    knife = box_mesh(np.array([0.45, -0.10, 0.06]), np.array([0.22, 0.025, 0.02]))
+    rail = box_mesh(np.array([0.45, -0.10, 0.025]), np.array([0.14, 0.012, 0.05]))
+    obs, gts = render([TABLE, knife, rail], eye=(0.2, 0.25, 0.25), target=(0.45, -0.1, 0.03))
+    seg = GeometricSegmenter()
+    task = TaskSpec("knife", "handle", "knife-cut")
+    merged = seg.masks(obs, task).target
+    assert (merged & gts[2]).sum() > 0.8 * gts[2].sum(), "the rail's side merges with the knife without a model"
+    model = np.random.default_rng(0).uniform([0.34, -0.1125, 0.05], [0.56, -0.0875, 0.07], (4000, 3))
+    seg.hint_target(model)
+    m = seg.masks(obs, task).target
+    assert (m & gts[1]).sum() == gts[1].sum() and (m & gts[2]).sum() < 0.35 * gts[2].sum()

@@ -159,3 +159,35 @@ def test_flat_prior_rests_on_an_unseen_support_not_the_table():
     P = backproject_target(f.obs, f.target)
     (c, *_) = ParametricShapePrior().complete(P, [f.obs], "scissors")
     assert c.params["support_height"] > 0.04, c.params["support_source"]
+
+
+def test_a_flat_tool_cut_off_by_an_occluder_is_also_imagined_whole():
+    """A knife whose handle end lies under a lid: besides the observed blade as a whole (short) knife,
+    the prior offers the full-length knife with the hidden part under the lid, never out over the table
+    the camera sees."""
+    from atap.geometry.raycast import box_mesh
+    from atap.geometry.transforms import apply, make_T
+    from atap.perception.cloud import backproject_target
+    from atap.sim.objects import make_knife
+
+    m = make_knife(np.random.default_rng(0), n_points=300)
+    L = m.params["extents"][0]
+    T = make_T(t=[0.45, 0.0, 0.0])
+    V = apply(T, np.asarray(m.mesh.vertices))
+    lid = box_mesh([0.45 - L / 2 + 0.03, 0.0, 0.06], [0.12, 0.08, 0.01])   # over the −x end (0.09 m of it)
+    f = render((V, np.asarray(m.mesh.faces)), top_view_pose(), [lid])
+    P = backproject_target(f.obs, f.target)
+    comps = ParametricShapePrior().complete(P, [f.obs], "knife")
+    families = [c.params["pose_family"] for c in comps]
+    assert families[0] == "flat" and len(comps) > 1, families
+    for c in comps[1:]:
+        T0 = np.asarray(c.params["T_base_canon_init"])
+        pts = apply(T0, c.points)
+        hidden = pts[np.linalg.norm(pts[:, :2] - P[:, :2].mean(0), axis=1) > (np.ptp(P[:, 0]) / 2 + 0.01)]
+        assert hidden[:, 0].mean() < P[:, 0].mean(), "the hidden part goes under the lid, not over the seen table"
+        assert c.params["length"] > np.ptp(P[:, 0]) + 0.02
+    assert max(c.params["length"] for c in comps) > L - 0.02     # the unseen space covers the true handle
+    never = ParametricShapePrior(ShapePriorConfig(truncation_sigma=None)).complete(P, [f.obs], "knife")
+    assert [c.params["pose_family"] for c in never] == ["flat"]
+    with pytest.raises(ConfigError, match="truncation_sigma"):
+        ShapePriorConfig(truncation_sigma=-1.0)

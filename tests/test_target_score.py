@@ -37,3 +37,31 @@ def test_score_is_category_aware_and_zero_for_implausible_sizes():
     score = ShapePriorFitScore()
     assert score.needs_category
     assert score(np.random.default_rng(0).uniform(0, 0.5, size=(300, 3)), "mug") == 0.0
+
+
+def _scissors_fragment_and_box(seed: int):
+    """Surface points (N, 3) of the blade end of a scissors (the rest hidden) and of a scissors-sized box
+    (10 × 6.5 × 3.5 cm: its top and the two sides a camera sees), both resting on the table."""
+    import trimesh
+
+    from atap.sim.objects import make_scissors
+
+    rng = np.random.default_rng(seed)
+    m = make_scissors(rng, n_points=300)
+    pts, _ = trimesh.sample.sample_surface_even(m.mesh, 3000, seed=seed)
+    pts = pts[(pts[:, 2] > pts[:, 2].max() - 0.002) & (pts[:, 0] > np.percentile(pts[:, 0], 60))]   # top, blade end
+    box = trimesh.creation.box(extents=[0.10, 0.065, 0.035])
+    box.apply_translation([0.0, 0.0, 0.0175])
+    b, _ = trimesh.sample.sample_surface_even(box, 3000, seed=seed)
+    b = b[(b[:, 2] > 0.0349) | (b[:, 0] < -0.0499) | (b[:, 1] < -0.0324)]
+    return pts + [0.45, 0.09, 0.0], b + [0.45, -0.09, 0.0]
+
+
+def test_a_scissors_fragment_beats_a_box_of_the_right_size():
+    """The box has the size of scissors, but the prior cannot explain its sides: with rho_scale = 0.1 that
+    misfit sinks its score below the fragment's; with 1 the box would still score as plausible."""
+    sharp, flat = ShapePriorFitScore(support_z=0.0), ShapePriorFitScore(support_z=0.0, rho_scale=1.0)
+    for seed in range(3):
+        frag, box = _scissors_fragment_and_box(seed)
+        assert sharp(frag, "scissors") > 3 * sharp(box, "scissors") and sharp(box, "scissors") < 0.2, seed
+        assert flat(box, "scissors") > 0.5, seed

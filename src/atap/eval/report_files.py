@@ -1,8 +1,8 @@
 """``atap report DIR``: every report file of a results directory, from its rows.
 
 :mod:`atap.eval.report` writes the tables (Table I, occlusion bins, Table II, compute),
-:mod:`atap.eval.failure_report` the failure flow and :mod:`atap.eval.curves` the robustness and
-view-budget curves.
+:mod:`atap.eval.failure_report` the failure flow, :mod:`atap.eval.curves` the robustness and
+view-budget curves and :mod:`atap.eval.sensing_targets` the realistic-perception targets.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from pathlib import Path
 from atap.errors import ConfigError
 from atap.eval.curves import write_curves
 from atap.eval.failure_report import write_failure_flow
+from atap.eval.sensing_targets import write_sensing_targets
 from atap.eval.report import (RESULTS_FILE, load_rows, write_ablation, write_compute, write_occlusion,
                               write_table)
 
@@ -31,4 +32,5 @@ def write_report(results_dir: str | Path, seeds=None, methods=None) -> list[Path
     written += write_failure_flow(rows, out, results_dir)
     written += write_compute(rows, out, results_dir)
     written += write_curves(rows, out, results_dir)
+    written += write_sensing_targets(rows, out, results_dir)
     return written

@@ -235,9 +235,62 @@ def _flat_pose(P: np.ndarray, support: float) -> tuple[np.ndarray, float, float,
     return c, float(hi_u - lo_u), float(hi_v - lo_v), thick, u
 
 
-def _flat_T(c: np.ndarray, u: np.ndarray, support: float) -> np.ndarray:
+def _flat_T(c: np.ndarray, u: np.ndarray, support: float, x_obs: float = 0.0) -> np.ndarray:
+    """Canonical → base pose of a flat tool whose canonical point (x_obs, 0, 0) lies at footprint centre c."""
     ez = np.array([0.0, 0.0, 1.0])
-    return make_T(np.column_stack([u, np.cross(ez, u), ez]), [c[0], c[1], support])
+    return make_T(np.column_stack([u, np.cross(ez, u), ez]), [c[0] - u[0] * x_obs, c[1] - u[1] * x_obs, support])
+
+
+def _hidden_reach(c: np.ndarray, u: np.ndarray, start: float, z: float, half_width: float, max_reach: float,
+                  fs: FreeSpace | None, step: float = 0.005, margin: float = 0.005) -> float:
+    """How far (m) a tool may extend unseen along u (3,) beyond footprint offset ``start`` from centre c (2,),
+    at height z: up to the first step where some frame saw at least two of three samples across its width
+    unobstructed (measured depth beyond the sample − margin: nothing in front hid it, so a part there would
+    have been seen), capped at max_reach; max_reach without frames."""
+    if fs is None or max_reach <= 0:
+        return max(max_reach, 0.0)
+    s = np.arange(step, max_reach + 1e-9, step)
+    v = np.array([-u[1], u[0]])
+    off = np.array([-half_width, 0.0, half_width])
+    xy = c[None, None] + (start + s)[:, None, None] * u[None, None, :2] + off[None, :, None] * v[None, None]
+    pts = np.concatenate([xy, np.full(xy.shape[:2] + (1,), z)], axis=2)
+    seen = fs.conflict(pts, -margin).sum(1) >= 2          # z < D + margin: the view reached the sample
+    return float(s[np.argmax(seen)] - step) if seen.any() else float(max_reach)
+
+
+def flat_fits(q: dict, c: np.ndarray, u: np.ndarray, support: float, observed_length: float,
+              length_prior: tuple[float, float], truncation_sigma: float | None, fs: FreeSpace | None = None,
+              blade_top: float = 0.6) -> list[_Fit]:
+    """Pose families of a flat tool with fitted parameters q and footprint (centre c (2,), long axis u (3,)).
+
+    "flat": the observed footprint is the whole tool (q["length"] as fitted). When the observed length is
+    shorter than the prior mean − ``truncation_sigma`` std, the view may be cut off by an occluder or the
+    image border, so the tool is also placed with the observed part at one end and the rest hidden beyond
+    it, on either side (±u) and with either end observed: "flat: +x hidden" (the observed part is the
+    canonical −x end, the handle / loops) and "flat: -x hidden" (the observed part is the blade end). The
+    hidden part reaches only as far as something hid it from every frame (:func:`_hidden_reach`, tested at
+    its top: the full thickness for the −x end, ``blade_top`` × thickness for the blade), and the tool is
+    at most the prior mean long (registration's scale may stretch it). The registration sweep pivots
+    about the observed part's centre."""
+    th = q["thickness"]
+    fits = [_Fit(q, _flat_T(c, u, support), np.array([0.0, 0.0, th / 2]), "flat")]
+    mean, std = length_prior
+    if truncation_sigma is None or observed_length >= mean - truncation_sigma * std:
+        return fits
+    for side in (1.0, -1.0):
+        us = side * u
+        for sign, family, top in ((-1.0, "flat: +x hidden", blade_top), (1.0, "flat: -x hidden", 1.0)):
+            reach = _hidden_reach(c, us, observed_length / 2, support + top * th, q["width"] / 4,
+                                  mean - observed_length, fs)
+            if reach < 0.02:
+                continue                                   # the views show the tool ends here
+            L = observed_length + reach
+            x_obs = sign * reach / 2                        # observed centre, in canonical x, from the tool's centre
+            # the observed part sits at the −x end (sign −1) with the rest along +x = us, or the reverse
+            R_u = us if sign < 0 else -us
+            fits.append(_Fit(dict(q, length=float(L)), _flat_T(c, R_u, support, x_obs),
+                             np.array([x_obs, 0.0, th / 2]), f"{family} ({'+' if side > 0 else '-'}u)"))
+    return fits
 
 
 class KnifeModel:
@@ -245,10 +298,14 @@ class KnifeModel:
 
     part_names = ("blade", "handle")
     max_thickness = 0.025  #: thickest plausible knife handle (m); bounds the support height estimate
+    blade_top = 0.55       #: top of the blade / thickness (canonical z; see :func:`flat_fits`)
     prior = {
         "length": (0.24, 0.03), "handle_frac": (0.42, 0.04), "width": (0.026, 0.004),
         "handle_width_ratio": (0.8, 0.08), "thickness": (0.018, 0.003), "blade_thickness": (0.002, 0.0),
     }
+
+    def __init__(self, truncation_sigma: float | None = 1.0) -> None:
+        self.truncation_sigma = truncation_sigma   #: see :func:`flat_fits`
 
     def build(self, q: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         L, w = q["length"], q["width"]
@@ -280,7 +337,7 @@ class KnifeModel:
         q = {k: v[0] for k, v in self.prior.items()}
         q.update(length=float(np.clip(L, 0.08, 0.45)), width=float(np.clip(W, 0.012, 0.06)),
                  thickness=float(np.clip(thick, 0.006, 0.035)))
-        return [_Fit(q, _flat_T(c, u, support), np.array([0.0, 0.0, q["thickness"] / 2]), "flat")]
+        return flat_fits(q, c, u, support, L, self.prior["length"], self.truncation_sigma, fs, self.blade_top)
 
     def draw(self, q: dict, rng: np.random.Generator) -> dict:
         out = dict(q)
@@ -294,10 +351,14 @@ class ScissorsModel:
 
     part_names = ("blade", "loop")
     max_thickness = 0.014  #: thickest plausible closed scissors (m); bounds the support height estimate
+    blade_top = 0.7        #: top of the blades / thickness (canonical z; see :func:`flat_fits`)
     prior = {
         "length": (0.20, 0.025), "width": (0.075, 0.01), "loop_frac": (0.36, 0.04),
         "thickness": (0.010, 0.002), "tube": (0.0045, 0.0005), "blade_width": (0.018, 0.003),
     }
+
+    def __init__(self, truncation_sigma: float | None = 1.0) -> None:
+        self.truncation_sigma = truncation_sigma   #: see :func:`flat_fits`
 
     def build(self, q: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         L, W, th = q["length"], q["width"], q["thickness"]
@@ -332,7 +393,7 @@ class ScissorsModel:
         q = {k: v[0] for k, v in self.prior.items()}
         q.update(length=float(np.clip(L, 0.08, 0.35)), width=float(np.clip(W, 0.03, 0.12)),
                  thickness=float(np.clip(thick, 0.004, 0.025)))
-        return [_Fit(q, _flat_T(c, u, support), np.array([0.0, 0.0, q["thickness"] / 2]), "flat")]
+        return flat_fits(q, c, u, support, L, self.prior["length"], self.truncation_sigma, fs, self.blade_top)
 
     def draw(self, q: dict, rng: np.random.Generator) -> dict:
         out = dict(q)

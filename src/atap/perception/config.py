@@ -126,6 +126,11 @@ class ShapePriorConfig(DictConfig):
     free_space_check: bool = True
     """Reject fitted sizes whose surface would lie in observed free space (shrink instead)."""
 
+    truncation_sigma: float | None = 1.0
+    """A flat tool (knife, scissors) observed shorter than its category's mean length minus this many std
+    may be cut off by an occluder: the prior-length tool is also fitted with the observed part at
+    either end (``atap.perception.category_models.flat_fits``); None = never."""
+
     def __post_init__(self) -> None:
         c = type(self).__name__
         _need(c, isinstance(self.method, str) and bool(self.method), f"method must be a non-empty str, got {self.method!r}")
@@ -133,6 +138,7 @@ class ShapePriorConfig(DictConfig):
         _check_range(c, self, "n_draws", 1, 16, integer=True)
         _check_range(c, self, "seed", 0, None, integer=True)
         _need(c, isinstance(self.free_space_check, bool), f"free_space_check must be a bool, got {self.free_space_check!r}")
+        _check_range(c, self, "truncation_sigma", 0.0, None, allow_none=True)
 
 
 @dataclass(frozen=True)

@@ -25,12 +25,12 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
-from atap.config_io import DictConfig
 from atap.errors import ConfigError, PerceptionError
 from atap.geometry.camera import backproject
 from atap.geometry.transforms import apply
 from atap.observation import Observation
 from atap.perception.rgbd_clustering import color_clusters
+from atap.perception.segmenter_config import GeometricSegmenterConfig
 from atap.perception.size_prior import size_plausibility
 from atap.perception.types import SceneMasks, TaskSpec
 
@@ -126,77 +126,14 @@ class SimSegmentationMasks:
 # ------------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class GeometricSegmenterConfig(DictConfig):
-    """Parameters of :class:`GeometricSegmenter` (metres)."""
-
-    voxel_size: float = 0.004
-    """Voxel edge for downsampling before RANSAC/DBSCAN; every pixel inherits its voxel's cluster."""
-    plane_distance: float = 0.008
-    """RANSAC inlier distance for fitting the support plane (then refined by least squares)."""
-    table_margin: float = 0.005
-    """Points lower than this above the support plane (or below it) are removed as table; raise it
-    for noisy sensors, at the cost of the objects' lowest few millimetres."""
-    ransac_iterations: int = 500
-    """Open3D segment_plane iterations (ransac_n = 3)."""
-    max_plane_tilt_deg: float = 25.0
-    """The support plane's normal must be within this angle of base +z."""
-    plane_attempts: int = 3
-    """Planes tried (largest first) until a horizontal one is found."""
-    require_plane: bool = True
-    """No horizontal plane -> PerceptionError when True, else segment without removing a plane."""
-    max_height: float = 0.5
-    """Points higher than this above the support plane are ignored (not tabletop objects)."""
-    cluster_eps: float = 0.015
-    """DBSCAN neighbourhood radius: objects closer than this merge into one cluster."""
-    cluster_min_points: int = 8
-    """DBSCAN min voxels within cluster_eps for a core point; sparser voxels are noise."""
-    max_chroma: float | None = 0.06
-    """Neighbouring voxels whose chromaticities (r, g, b)/(r+g+b) differ by more than this never link, so
-    touching objects of different colour split (:mod:`atap.perception.rgbd_clustering`); None: depth only."""
-    plane_sigma_k: float = 3.0
-    """The table margin is at least this many robust σ (1.4826 MAD) of the plane inliers' residuals: the
-    sensor's own noise at the table, measured in the frame, so no sensor model is assumed."""
-    hint_radius: float = 0.015
-    """With a registered target model (:meth:`GeometricSegmenter.hint_target`), clusters with at least
-    ``hint_share`` of their points within this distance (m) of the model form the target."""
-    hint_share: float = 0.5
-    """See ``hint_radius``."""
-    merge_gap: float = 0.03
-    """First frame: clusters within this distance (m) of the chosen target join it when their union scores
-    higher (a target split by an occluder or a colour edge)."""
-    max_merges: int = 2
-    """At most this many clusters join the first frame's target."""
-    merge_seeds: int = 3
-    """How many of the best-scoring clusters start a merge (see ``merge_gap``)."""
-    min_cluster_pixels: int = 40
-    """Clusters covering fewer pixels are dropped, counted at 360x240 (:data:`REFERENCE_PIXELS`; scaled by
-    the image area at other resolutions, so 360 px at 1080x720)."""
-    track_radius: float | None = 0.05
-    """After the first frame, the cluster whose centroid is nearest the last target centroid
-    (within this radius) is the target; None scores every frame afresh."""
-    seed: int = 0
-    """Seed of Open3D's RANSAC (o3d.utility.random.seed) for determinism."""
-
-    def __post_init__(self) -> None:
-        for name in ("voxel_size", "plane_distance", "table_margin", "cluster_eps", "max_height", "hint_radius",
-                     "hint_share", "merge_gap"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"GeometricSegmenterConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("max_merges", "merge_seeds"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 0):
-                raise ConfigError(f"GeometricSegmenterConfig.{name} must be an int >= 0, got {getattr(self, name)!r}")
-        for name in ("ransac_iterations", "plane_attempts", "cluster_min_points"):
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"GeometricSegmenterConfig.{name} must be >= 1, got {getattr(self, name)}")
-
-
-@dataclass(frozen=True)
 class Cluster:
-    """One segmented object: mask (H, W) bool, points (N, 3) in the base frame, centroid (3,)."""
+    """One segmented object: mask (H, W) bool, points (N, 3) in the base frame, centroid (3,), and
+    pixels (N, 2) the (row, col) of each point (None when not kept)."""
 
     mask: np.ndarray
     points: np.ndarray
     centroid: np.ndarray
+    pixels: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -364,7 +301,7 @@ class GeometricSegmenter:
             sel = lab == k
             mask = np.zeros((h, w), bool)
             mask[pix[sel, 0], pix[sel, 1]] = True
-            clusters.append(Cluster(mask=mask, points=pts[sel], centroid=pts[sel].mean(axis=0)))
+            clusters.append(Cluster(mask=mask, points=pts[sel], centroid=pts[sel].mean(axis=0), pixels=pix[sel]))
         return Segmentation(clusters, plane, table)
 
     def _score(self, cluster: Cluster, task: TaskSpec, plane: np.ndarray | None) -> float:
@@ -411,7 +348,8 @@ class GeometricSegmenter:
     def _union(parts: list[Cluster]) -> Cluster:
         pts = np.concatenate([c.points for c in parts])
         mask = np.logical_or.reduce([c.mask for c in parts])
-        return Cluster(mask=mask, points=pts, centroid=pts.mean(axis=0))
+        pix = None if any(c.pixels is None for c in parts) else np.concatenate([c.pixels for c in parts])
+        return Cluster(mask=mask, points=pts, centroid=pts.mean(axis=0), pixels=pix)
 
     def _on_model(self, clusters: list[Cluster]) -> list[int]:
         """Indices of the clusters with >= hint_share of their points within hint_radius of the model."""
@@ -419,6 +357,22 @@ class GeometricSegmenter:
         p = self.params
         return [i for i, c in enumerate(clusters)
                 if np.mean(tree.query(c.points, distance_upper_bound=p.hint_radius)[0] <= p.hint_radius) >= p.hint_share]
+
+    def _off_model_base(self, target: Cluster) -> Cluster:
+        """The target without its points at the model's base that lie off the model: lower than the
+        model's lowest point + ``hint_radius`` and farther than ``hint_radius`` from it. Those are the
+        support the target rests on (a stand or rail of the same colour, merged by clustering) or a
+        neighbour's foot; parts seen above the base (a handle the model misplaced) stay."""
+        r = self.params.hint_radius
+        d, _ = cKDTree(self._expected).query(target.points, distance_upper_bound=r)
+        drop = (target.points[:, 2] < self._expected[:, 2].min() + r) & (d > r)
+        if not drop.any() or drop.all() or target.pixels is None:
+            return target
+        keep = ~drop
+        mask = np.zeros_like(target.mask)
+        mask[target.pixels[keep, 0], target.pixels[keep, 1]] = True
+        pts = target.points[keep]
+        return Cluster(mask=mask, points=pts, centroid=pts.mean(axis=0), pixels=target.pixels[keep])
 
     def _track(self, clusters: list[Cluster]) -> int | None:
         """Index of the cluster continuing the tracked target, or None (target not visible).
@@ -463,6 +417,8 @@ class GeometricSegmenter:
         target = np.zeros((h, w), bool)
         if chosen:
             union = self._union([seg.clusters[i] for i in chosen])
+            if on_model:
+                union = self._off_model_base(union)
             target, self._last_centroid = union.mask, union.centroid
         others = [c.mask for i, c in enumerate(seg.clusters) if i not in chosen]
         labels = [f"cluster-{i}" for i in range(len(seg.clusters)) if i not in chosen]

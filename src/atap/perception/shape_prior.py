@@ -103,7 +103,8 @@ class ParametricShapePrior:
     def __init__(self, config: ShapePriorConfig | None = None, models: dict | None = None) -> None:
         self.config = config or ShapePriorConfig()
         self.models = dict(models) if models is not None else {
-            "mug": MugModel(), "knife": KnifeModel(), "scissors": ScissorsModel()}
+            "mug": MugModel(), "knife": KnifeModel(self.config.truncation_sigma),
+            "scissors": ScissorsModel(self.config.truncation_sigma)}
 
     @property
     def categories(self) -> tuple[str, ...]:

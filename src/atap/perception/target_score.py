@@ -1,8 +1,11 @@
 """Target choice on real data: which cluster is the instruction's object? (Grounding-DINO stand-in.)
 
 The geometric segmenter proposes clusters; :class:`ShapePriorFitScore` scores each by how well the
-category's generative shape prior registers to it: score = size_plausibility · exp(ρ*), with ρ*
-the best registration reliability (Eq. 3) of the prior's completion against the cluster.
+category's generative shape prior registers to it: score = size_plausibility · exp(ρ* / rho_scale),
+with ρ* the best registration reliability (Eq. 3) of the prior's completion against the cluster.
+rho_scale (0.1) is the ρ gap worth a factor e: ρ ≈ −(share of points the shape leaves unexplained), so
+a box whose sides a scissors cannot explain (ρ ≈ −0.3) scores e⁻³ of a fragment of real scissors
+(ρ ≈ 0), whose small size alone would otherwise lose to a box top of the right size.
 Limitation: from one view a same-sized can is explained by a mug whose handle is hidden, so the
 fit separates shapes (mug vs box), not a mug from a handle-less cylinder.
 """
@@ -13,7 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from atap.errors import AtapError
+from atap.errors import AtapError, ConfigError
 from atap.perception.config import PerceptionConfig
 from atap.perception.pipeline import working_step
 from atap.perception.size_prior import size_plausibility
@@ -30,7 +33,11 @@ class ShapePriorFitScore:
 
     needs_category = True  #: the geometric segmenter passes the task category
 
-    def __init__(self, config: PerceptionConfig | None = None, support_z: float | None = None):
+    def __init__(self, config: PerceptionConfig | None = None, support_z: float | None = None,
+                 rho_scale: float = 0.1):
+        if not rho_scale > 0:
+            raise ConfigError(f"ShapePriorFitScore rho_scale must be > 0, got {rho_scale!r}")
+        self.rho_scale = float(rho_scale)
         self.config = config or PerceptionConfig()
         self.prior = make_shape_prior(self.config.shape_prior)
         # no flipped starts: the fit asks whether the cluster is the category in a resting pose (the prior's
@@ -59,4 +66,4 @@ class ShapePriorFitScore:
         if not res.hypotheses:
             return 0.0
         rho = max(h.rho for h in res.hypotheses)
-        return float(size * np.exp(rho))
+        return float(size * np.exp(rho / self.rho_scale))
