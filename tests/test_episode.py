@@ -143,3 +143,24 @@ def test_imagined_surface_only_where_the_views_missed_it():
 def test_bad_grasp_cloud_config_is_a_config_error(override):
     with pytest.raises(ConfigError, match=override.split("=")[0]):
         ATAPConfig().with_overrides([override])
+
+
+def test_an_unreachable_view_is_replaced_by_the_next_best_then_the_grasp(mug_scene):
+    from atap.episode.session import MAX_VIEW_RETRIES
+
+    world, scene = mug_scene
+    session = ATAP(ATAPConfig(), robot=SimRobot(world, grasp_exclude=(scene.target_id,))).start(
+        "Pour me some water!", world.observe())
+    first = session.step()
+    assert isinstance(first, NextView)
+    offered = [first.T_base_cam]
+    decision = session.view_unreachable("test: the arm is blocked")
+    while isinstance(decision, NextView):
+        assert decision.step == first.step and not any(np.allclose(decision.T_base_cam, T) for T in offered)
+        offered.append(decision.T_base_cam)
+        decision = session.view_unreachable("test: the arm is blocked")
+    assert isinstance(decision, GraspDecision) and session.trace[-1].termination == "view_unreachable"
+    assert len(offered) == MAX_VIEW_RETRIES + 1
+    assert sum("unreachable" in n for n in session.notes) == MAX_VIEW_RETRIES + 1
+    with pytest.raises(AtapError):
+        session.view_unreachable()

@@ -9,6 +9,7 @@ from atap.errors import ConfigError
 from atap.perception.depth_filter import DepthFilterConfig, filter_depth, support
 from atap.perception.masks import GeometricSegmenter
 from atap.perception.rgbd_clustering import chromaticity, color_clusters
+from atap.perception.target_score import ShapePriorFitScore
 from atap.perception.types import TaskSpec
 from test_masks import CYLINDER, KNIFE_BOX, TABLE, iou, render
 
@@ -201,9 +202,9 @@ def test_a_target_without_valid_depth_is_an_empty_mask_error_not_a_crash():
 
 
 def test_model_hint_leaves_out_the_support_under_the_target():
-    """A knife on a same-coloured rail clusters with it; once the registered knife model is hinted, the
-    target mask keeps the knife and drops the rail's side below the model's base (all but its top
-    ``hint_radius``, 1.5 of its 5 cm)."""
+    """A knife on a same-coloured rail clusters with it; the target mask keeps the knife and drops the rail's
+    side below the model's base: on the first frame by the fit score's own registered knife, later by the
+    hinted model of the session."""
     from atap.geometry.raycast import box_mesh
 
     knife = box_mesh(np.array([0.45, -0.10, 0.06]), np.array([0.22, 0.025, 0.02]))
@@ -216,4 +217,20 @@ def test_model_hint_leaves_out_the_support_under_the_target():
     model = np.random.default_rng(0).uniform([0.34, -0.1125, 0.05], [0.56, -0.0875, 0.07], (4000, 3))
     seg.hint_target(model)
     m = seg.masks(obs, task).target
-    assert (m & gts[1]).sum() == gts[1].sum() and (m & gts[2]).sum() < 0.35 * gts[2].sum()
+    assert (m & gts[1]).sum() == gts[1].sum() and (m & gts[2]).sum() < 0.1 * gts[2].sum()
+    first = GeometricSegmenter(score_fn=ShapePriorFitScore()).masks(obs, task).target
+    assert (first & gts[1]).sum() == gts[1].sum() and (first & gts[2]).sum() < 0.3 * (merged & gts[2]).sum()
+
+
+def test_size_prior_reads_an_object_seen_over_an_occluder_from_its_support():
+    """The rim of a mug behind a taller occluder (its top 2 cm seen) is a plausible mug when the table
+    height is known, and not from the rim alone; a floating flat piece stays a flat piece."""
+    from atap.perception.size_prior import resting_extents, size_plausibility
+
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0, 2 * np.pi, 1500)
+    rim = np.c_[0.45 + 0.04 * np.cos(a), 0.04 * np.sin(a), rng.uniform(0.08, 0.10, 1500)]
+    assert size_plausibility(rim, "mug") < 0.1
+    assert size_plausibility(rim, "mug", 0.0) > 0.9
+    assert resting_extents(rim, 0.0)[2] == pytest.approx(0.1, abs=0.002)
+    assert size_plausibility(rim, "mug", 0.09) < 0.1          # the support right under it: a flat ring

@@ -58,9 +58,10 @@ def _scissors_fragment_and_box(seed: int):
 
 
 def test_a_scissors_fragment_beats_a_box_of_the_right_size():
-    """The box has the size of scissors, but the prior cannot explain its sides: with rho_scale = 0.1 that
-    misfit sinks its score below the fragment's; with 1 the box would still score as plausible."""
-    sharp, flat = ShapePriorFitScore(support_z=0.0), ShapePriorFitScore(support_z=0.0, rho_scale=1.0)
+    """The box has the size of scissors, but the prior cannot explain its sides: a small rho_scale (0.1)
+    sinks its score below the fragment's; with 1 the box would still score as plausible."""
+    sharp = ShapePriorFitScore(support_z=0.0, rho_scale=0.1)
+    flat = ShapePriorFitScore(support_z=0.0, rho_scale=1.0)
     for seed in range(3):
         frag, box = _scissors_fragment_and_box(seed)
         assert sharp(frag, "scissors") > 3 * sharp(box, "scissors") and sharp(box, "scissors") < 0.2, seed

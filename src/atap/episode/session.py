@@ -114,6 +114,10 @@ def _hypothesis_summary(h, w: float) -> dict:
                                     if len(h.affordance_points) else None)}
 
 
+#: Alternatives :meth:`Session.view_unreachable` offers for one plan before it selects the grasp.
+MAX_VIEW_RETRIES = 5
+
+
 class Session:
     """One episode of the ATAP loop for a parsed task. Create it with :meth:`ATAP.start`."""
 
@@ -133,6 +137,7 @@ class Session:
         self.notes: list[str] = []
         self._state = None          # the latest PerceptionState
         self._last_plan = None      # the latest PlanDecision
+        self._tried: set[int] = set()   # candidate indices of the latest plan already handed out as NextView
         self._grasp_affordance: np.ndarray | None = None   # (M, 3) the set the grasp was ranked with
         self._scene_cache = None
         self.done = False
@@ -221,6 +226,7 @@ class Session:
             checker=self.robot, t=self.t, target_points=state.points, H_t=state.entropy,
             stop_on_verified=not grasp_aware))
         self._last_plan = plan
+        self._tried = {plan.next_index} if plan.next_index is not None else set()
         timings.update(plan.timings)
         hyps = [_hypothesis_summary(h, w) for h, w in zip(state.hypotheses, state.weights)]
         rec = StepRecord(t=self.t, n_frames=len(self.frames), hypotheses=hyps, H_t=float(plan.H_t),
@@ -245,6 +251,26 @@ class Session:
         self.done = True
         self._emit(plan, rec, decision, grasps)
         return decision
+
+    def view_unreachable(self, reason: str = "unreachable") -> NextView | GraspDecision:
+        """The robot could not reach the last NextView (its own planner's IK or collision check failed): the
+        next best feasible candidate of the same plan, by its NBV total, as a new NextView (noted in the
+        trace); after :data:`MAX_VIEW_RETRIES` alternatives, or when none is left, the grasp
+        (:meth:`force_grasp` with "view_unreachable")."""
+        plan = self._last_plan
+        if plan is None or self.done:
+            raise AtapError("view_unreachable needs a pending NextView from step()")
+        self.notes.append(f"view {self.t} unreachable ({reason})")
+        sc = plan.scores or {}
+        if "total" in sc and "candidate_index" in sc and plan.candidates is not None and \
+                len(self._tried) <= MAX_VIEW_RETRIES:
+            for j in np.argsort(-np.asarray(sc["total"], float), kind="stable"):
+                idx = int(sc["candidate_index"][j])
+                if idx not in self._tried:
+                    self._tried.add(idx)
+                    self.notes.append(f"view {self.t}: the next best candidate ({len(self._tried)} tried)")
+                    return NextView(np.asarray(plan.candidates[idx]), {"total": float(sc["total"][j])}, step=self.t)
+        return self.force_grasp("view_unreachable")
 
     def force_grasp(self, reason: str = "forced") -> GraspDecision:
         """Stop the view loop now (e.g. the chosen view could not be reached) and select the grasp

@@ -110,18 +110,19 @@ def classify_failure(gt_affordance: np.ndarray, decision: GraspDecision | None, 
 def drive_session(session, world, progress=None, max_frames: int | None = None,
                   grasp_if_unreachable: bool = True):
     """The closed loop in the world, written once: step ``session``, move the camera to each NextView
-    and hand it the new frame, until a GraspDecision or ``max_frames`` frames. An unreachable view
-    stops the loop: with ``grasp_if_unreachable`` the grasp is selected now (``force_grasp``, noted),
-    else that NextView is returned. Returns (decision, camera poses of the frames)."""
+    and hand it the new frame, until a GraspDecision or ``max_frames`` frames. When a view cannot be
+    reached, with ``grasp_if_unreachable`` the session offers its next best candidate
+    (:meth:`Session.view_unreachable`, noted; the grasp once none is left), else that NextView is
+    returned. Returns (decision, camera poses of the frames)."""
     poses = [world.camera_pose()]
     decision = session.step()
     while isinstance(decision, NextView) and (max_frames is None or len(poses) < max_frames):
         res = world.move_camera_to(decision.T_base_cam)
         if not res.ok:
-            if grasp_if_unreachable:
-                session.notes.append(f"view move failed ({res.reason}); stopping the view loop")
-                decision = session.force_grasp("view_unreachable")
-            break
+            if not grasp_if_unreachable:
+                break
+            decision = session.view_unreachable(f"view move failed: {res.reason}")
+            continue
         poses.append(world.camera_pose())
         if progress:
             progress(f"view {decision.step}: ΔH={decision.scores.get('delta_H', 0):.3f} "

@@ -305,14 +305,14 @@ class GeometricSegmenter:
         return Segmentation(clusters, plane, table)
 
     def _score(self, cluster: Cluster, task: TaskSpec, plane: np.ndarray | None) -> float:
-        if self.score_fn is not None:
-            if getattr(self.score_fn, "needs_category", False):
-                return float(self.score_fn(cluster.points, task.target_category, self._obs))
-            return float(self.score_fn(cluster.points))
         support_z = None
         if plane is not None:  # plane height under the cluster centroid (plane is near-horizontal)
             c = cluster.centroid
             support_z = float(-(plane[0] * c[0] + plane[1] * c[1] + plane[3]) / plane[2])
+        if self.score_fn is not None:
+            if getattr(self.score_fn, "needs_category", False):
+                return float(self.score_fn(cluster.points, task.target_category, self._obs, support_z=support_z))
+            return float(self.score_fn(cluster.points))
         return size_plausibility(cluster.points, task.target_category, support_z)
 
     def _choose(self, clusters: list[Cluster], task: TaskSpec, plane) -> tuple[list[int], float]:
@@ -358,14 +358,20 @@ class GeometricSegmenter:
         return [i for i, c in enumerate(clusters)
                 if np.mean(tree.query(c.points, distance_upper_bound=p.hint_radius)[0] <= p.hint_radius) >= p.hint_share]
 
-    def _off_model_base(self, target: Cluster) -> Cluster:
-        """The target without its points at the model's base that lie off the model: lower than the
-        model's lowest point + ``hint_radius`` and farther than ``hint_radius`` from it. Those are the
-        support the target rests on (a stand or rail of the same colour, merged by clustering) or a
-        neighbour's foot; parts seen above the base (a handle the model misplaced) stay."""
-        r = self.params.hint_radius
-        d, _ = cKDTree(self._expected).query(target.points, distance_upper_bound=r)
-        drop = (target.points[:, 2] < self._expected[:, 2].min() + r) & (d > r)
+    def _fitted_model(self, target: Cluster) -> np.ndarray | None:
+        """The first frame's model of the chosen target: the score's registered completion, when it keeps one."""
+        model_for = getattr(self.score_fn, "model_for", None)
+        return model_for(target.points) if model_for is not None else None
+
+    def _off_model_base(self, target: Cluster, model: np.ndarray) -> Cluster:
+        """The target without what lies under the registered ``model`` (M, 3): points more than
+        ``base_margin`` below its lowest point, and points at its base (up to ``hint_radius`` above the
+        lowest point) farther than ``hint_radius`` from it. Those are the support the target rests on (a
+        stand or rail of the same colour, merged by clustering) or a neighbour's foot; parts seen above
+        the base (a handle the model misplaced) stay."""
+        r, z, base = self.params.hint_radius, target.points[:, 2], model[:, 2].min()
+        d, _ = cKDTree(model).query(target.points, distance_upper_bound=r)
+        drop = (z < base - self.params.base_margin) | ((z < base + r) & (d > r))
         if not drop.any() or drop.all() or target.pixels is None:
             return target
         keep = ~drop
@@ -417,8 +423,9 @@ class GeometricSegmenter:
         target = np.zeros((h, w), bool)
         if chosen:
             union = self._union([seg.clusters[i] for i in chosen])
-            if on_model:
-                union = self._off_model_base(union)
+            model = self._expected if self._expected is not None else self._fitted_model(union)
+            if model is not None:
+                union = self._off_model_base(union, model)
             target, self._last_centroid = union.mask, union.centroid
         others = [c.mask for i, c in enumerate(seg.clusters) if i not in chosen]
         labels = [f"cluster-{i}" for i in range(len(seg.clusters)) if i not in chosen]

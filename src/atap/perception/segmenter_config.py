@@ -44,6 +44,9 @@ class GeometricSegmenterConfig(DictConfig):
     ``hint_share`` of their points within this distance (m) of the model form the target."""
     hint_share: float = 0.5
     """See ``hint_radius``."""
+    base_margin: float = 0.005
+    """Target points more than this (m) below the registered model's lowest point are the support under it
+    and leave the target mask (``GeometricSegmenter._off_model_base``)."""
     merge_gap: float = 0.03
     """First frame: clusters within this distance (m) of the chosen target join it when their union scores
     higher (a target split by an occluder or a colour edge)."""
@@ -62,7 +65,7 @@ class GeometricSegmenterConfig(DictConfig):
 
     def __post_init__(self) -> None:
         for name in ("voxel_size", "plane_distance", "table_margin", "cluster_eps", "max_height", "hint_radius",
-                     "hint_share", "merge_gap"):
+                     "hint_share", "merge_gap", "base_margin"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"GeometricSegmenterConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("max_merges", "merge_seeds"):

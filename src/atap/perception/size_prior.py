@@ -42,6 +42,15 @@ def cluster_extents(points_base: np.ndarray, support_z: float | None = None) -> 
     return np.array([ext[0], ext[1], max(h, 0.0)])
 
 
+def resting_extents(points_base: np.ndarray, support_z: float) -> np.ndarray:
+    """(3,) extents of a cluster (N, 3) read as the top of an object standing on the support at ``support_z``
+    whose lower part is hidden (a mug seen over an occluder's rim): the height runs from the support to
+    the cluster's top (98th percentile of z)."""
+    ext = cluster_extents(points_base)
+    ext[2] = max(float(np.percentile(np.asarray(points_base, float)[:, 2], 98.0)) - support_z, 0.0)
+    return ext
+
+
 def top_layer(points_base: np.ndarray, cell: float = 0.01, depth: float = 0.01) -> np.ndarray:
     """The points (M, 3) within ``depth`` below the highest point of their ``cell``-sized xy cell: the
     cluster's upper surface, without what holds it up (the visible side of a rail or a stand's column)."""
@@ -58,10 +67,11 @@ def size_plausibility(points_base: np.ndarray, category: str, support_z: float |
     """Score in (0, 1] of a cluster (N, 3) being a resting ``category`` object, from SIZE_PRIORS.
 
     exp(-0.5 Σ_i (d_i / s_i)²) with d_i the distance of extent i outside its range and
-    s_i = max(0.005, 0.1 · hi_i) a tolerance; 1 inside all ranges. Two readings of the cluster are
-    scored and the better one kept: all its points resting on ``support_z``, or only its
+    s_i = max(0.005, 0.1 · hi_i) a tolerance; 1 inside all ranges. Readings of the cluster are
+    scored and the best one kept: its points as they are (no lower than ``support_z``); only its
     :func:`top_layer` (the object lies on something the segmentation could not split off, such as
-    a rail of similar colour).
+    a rail of similar colour); and, with ``support_z``, :func:`resting_extents` (the top of an object
+    standing on the support, its lower part hidden by an occluder).
     """
     ranges = np.array(SIZE_PRIORS.get(category.strip().lower(), SIZE_PRIORS["*"]), float)  # (3, 2)
     s = np.maximum(0.005, 0.1 * ranges[:, 1])
@@ -72,4 +82,9 @@ def size_plausibility(points_base: np.ndarray, category: str, support_z: float |
 
     p = np.asarray(points_base, float).reshape(-1, 3)
     full = score(cluster_extents(p, support_z))
-    return max(full, score(cluster_extents(top_layer(p)))) if len(p) else full
+    if not len(p):
+        return full
+    readings = [full, score(cluster_extents(top_layer(p)))]
+    if support_z is not None:
+        readings.append(score(resting_extents(p, support_z)))
+    return max(readings)

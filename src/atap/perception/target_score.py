@@ -3,15 +3,18 @@
 The geometric segmenter proposes clusters; :class:`ShapePriorFitScore` scores each by how well the
 category's generative shape prior registers to it: score = size_plausibility · exp(ρ* / rho_scale),
 with ρ* the best registration reliability (Eq. 3) of the prior's completion against the cluster.
-rho_scale (0.1) is the ρ gap worth a factor e: ρ ≈ −(share of points the shape leaves unexplained), so
-a box whose sides a scissors cannot explain (ρ ≈ −0.3) scores e⁻³ of a fragment of real scissors
-(ρ ≈ 0), whose small size alone would otherwise lose to a box top of the right size.
+rho_scale (0.3) is the ρ gap worth a factor e: ρ ≈ −(share of points the shape leaves unexplained), so
+a box whose sides a scissors cannot explain (ρ ≈ −0.3) scores e⁻¹ of a fragment of real scissors
+(ρ ≈ 0), whose small size alone would otherwise lose to a box top of the right size. Chosen on dev
+(``benchmarks/bench_localisation.py``: 0.2–0.3 and 1 place the same share of first masks; 0.3 places
+more scissors, 1 more knives).
 Limitation: from one view a same-sized can is explained by a mug whose handle is hidden, so the
 fit separates shapes (mug vs box), not a mug from a handle-less cylinder.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import replace
 
 import numpy as np
@@ -34,7 +37,7 @@ class ShapePriorFitScore:
     needs_category = True  #: the geometric segmenter passes the task category
 
     def __init__(self, config: PerceptionConfig | None = None, support_z: float | None = None,
-                 rho_scale: float = 0.1):
+                 rho_scale: float = 0.3):
         if not rho_scale > 0:
             raise ConfigError(f"ShapePriorFitScore rho_scale must be > 0, got {rho_scale!r}")
         self.rho_scale = float(rho_scale)
@@ -45,15 +48,24 @@ class ShapePriorFitScore:
         self.registration = MultiHypothesisRegistration(replace(self.config.registration, flips=False))
         self.support_z = support_z
         self._decimated: tuple[object, object] | None = None    # (frame, its decimated copy): one per frame
+        self._models: dict[bytes, np.ndarray] = {}              # cluster points -> best registered model, this frame
+
+    def model_for(self, points: np.ndarray) -> np.ndarray | None:
+        """(M, 3) the best-fitting registered completion of the cluster ``points`` scored last on this frame
+        (None when it was not scored or did not register): the segmenter trims the first frame's target with it."""
+        return self._models.get(_key(points))
 
     def _working(self, obs):
         """``obs`` at the perception's working resolution (decimated once per frame)."""
         if self._decimated is None or self._decimated[0] is not obs:
             self._decimated = (obs, obs.decimated(working_step(obs, self.config.cloud.working_width)))
+            self._models = {}
         return self._decimated[1]
 
-    def __call__(self, points: np.ndarray, category: str, obs=None) -> float:
-        size = size_plausibility(points, category, self.support_z)
+    def __call__(self, points: np.ndarray, category: str, obs=None, support_z: float | None = None) -> float:
+        """Score of a cluster (N, 3) base frame; support_z: the support plane's height under it (the
+        segmenter's table), else the ``support_z`` given at construction."""
+        size = size_plausibility(points, category, self.support_z if support_z is None else support_z)
         if size <= 0.0 or len(points) < 20:
             return 0.0
         try:
@@ -65,5 +77,10 @@ class ShapePriorFitScore:
             return 0.0
         if not res.hypotheses:
             return 0.0
-        rho = max(h.rho for h in res.hypotheses)
-        return float(size * np.exp(rho / self.rho_scale))
+        best = max(res.hypotheses, key=lambda h: h.rho)
+        self._models[_key(points)] = best.points
+        return float(size * np.exp(best.rho / self.rho_scale))
+
+
+def _key(points: np.ndarray) -> bytes:
+    return hashlib.blake2b(np.ascontiguousarray(points, float).tobytes(), digest_size=16).digest()
