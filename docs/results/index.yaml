@@ -13,6 +13,7 @@
 # Order: current first, then superseded, newest first; the index keeps this order.
 
 # --- current
+dev_sensing_timing: {purpose: "The controlled time ratio of issue 32: atap on the realistic default and on the idealized world, back to back on an idle machine (its sensing_targets.md gives the ratio; its FGS figures are a subset of dev_sensing's).", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.sensor=l515]"}
 dev_sensing: {purpose: "Dev study of the realistic world (issue 32): atap on the L515 model with perception-only masks at several noise scales, beside the idealized world and gt-grasp; the headline is the default world.", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.noise_scale=1.0, world.sensor=l515]"}
 test_v8_pooled3: {purpose: "The test5 freeze pooled over test5, test6 and test7 for atap, recon-nbv and gt-grasp: the main comparison.", status: current, superseded_by: null}
 test_v8c: {purpose: "The test5 freeze on split test7, atap against recon-nbv (with gt-grasp) only, to tighten the main comparison.", status: current, superseded_by: null}
