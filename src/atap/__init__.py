@@ -4,4 +4,4 @@ Layers (imports point downward only): cli → eval / episode → planning, grasp
 → geometry. ``atap.sim`` (PyBullet world) is imported only by ``eval``, ``episode``, ``cli`` (``atap scene show``) and tests.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
