@@ -78,7 +78,8 @@ class ShapePriorFitScore:
         if not res.hypotheses:
             return 0.0
         best = max(res.hypotheses, key=lambda h: h.rho)
-        self._models[_key(points)] = best.points
+        if obs is not None:                      # kept for this frame only (the cache is reset per frame)
+            self._models[_key(points)] = best.points
         return float(size * np.exp(best.rho / self.rho_scale))
 
 
