@@ -43,3 +43,18 @@ def test_sampling_kernels():
     pts = np.array([[0, 0, 0], [0.001, 0, 0], [0.02, 0, 0]], float)
     out, ids = voxel_downsample(pts, 0.01, np.arange(3))
     assert len(out) == 2 and list(ids) == [0, 2]
+
+
+def test_ransac_plane_finds_the_table_and_repeats_itself():
+    from atap.geometry.planes import ransac_plane
+
+    rng = np.random.default_rng(0)
+    table = np.c_[rng.uniform(-0.3, 0.3, (3000, 2)), 0.7 + rng.normal(0, 0.002, 3000)]
+    clutter = rng.uniform(-0.1, 0.1, (800, 3)) + [0.0, 0.0, 0.8]
+    P = np.concatenate([table, clutter])
+    runs = [ransac_plane(P, 0.006, 200, np.random.default_rng(3)) for _ in range(5)]
+    plane, inl = runs[0]
+    assert abs(abs(plane[2]) - 1) < 1e-3 and abs(abs(plane[3]) - 0.7) < 5e-3
+    assert np.mean(inl < 3000) > 0.99 and len(inl) > 2800
+    assert all(np.array_equal(p, plane) and np.array_equal(i, inl) for p, i in runs)
+    assert ransac_plane(P[:2], 0.006, 10, np.random.default_rng(0))[1].size == 0

@@ -134,6 +134,12 @@ def test_geometric_deterministic(oblique):
     b = GeometricSegmenter().masks(oblique[0], MUG)
     assert np.array_equal(a.target, b.target)
     assert all(np.array_equal(x, y) for x, y in zip(a.others, b.others))
+    # the support plane itself repeats to the bit on a noisy frame (Open3D's RANSAC did not: isl-org/Open3D#5647)
+    obs = oblique[0]
+    d = obs.depth + np.random.default_rng(0).normal(0.0, 0.003, obs.depth.shape).astype(np.float32)
+    noisy = Observation(rgb=obs.rgb, depth=d, K=obs.K, T_base_cam=obs.T_base_cam)
+    planes = [GeometricSegmenter().segment(noisy).plane for _ in range(6)]
+    assert all(np.array_equal(p, planes[0]) for p in planes)
 
 
 def test_geometric_empty_table_and_bad_depth():

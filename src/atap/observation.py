@@ -7,7 +7,6 @@ needs; only mask providers named ``sim`` read it.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -62,9 +61,7 @@ class Observation:
         h, w = (self.shape[0] // step) * step, (self.shape[1] // step) * step
         blocks = lambda a: a[:h, :w].reshape(h // step, step, w // step, step, *a.shape[2:])  # noqa: E731
         d = blocks(np.asarray(self.depth, np.float32)).transpose(0, 2, 1, 3).reshape(h // step, w // step, -1)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)          # all-NaN blocks stay NaN
-            depth = np.nanmedian(d, axis=2).astype(np.float32)
+        depth = _nanmedian_last(d)
         rgb = blocks(np.asarray(self.rgb, float)).mean(axis=(1, 3)).round().astype(np.uint8)
         K = np.array(self.K, dtype=float)
         K[:2] /= step                    # block (u', v') covers u in [u' step, (u' + 1) step): its centre maps
@@ -103,6 +100,19 @@ class Observation:
             raise InvalidObservationError(
                 "depth has no valid pixel (all NaN/inf/<=0); check the depth stream and its units (metres)")
         return self
+
+
+def _nanmedian_last(d: np.ndarray) -> np.ndarray:
+    """(..., k) float32 -> (...) float32: ``np.nanmedian`` over the last axis (the same values, NaN where a
+    row has no valid entry), by one sort instead of numpy's per-row masked path."""
+    s = np.sort(d, axis=-1)                      # NaNs sort last
+    n = np.sum(~np.isnan(d), axis=-1)
+    k = d.shape[-1]
+    lo = np.take_along_axis(s, np.maximum((n - 1) // 2, 0)[..., None], -1)[..., 0]
+    hi = np.take_along_axis(s, np.minimum(n // 2, k - 1)[..., None], -1)[..., 0]
+    out = np.where(n % 2 == 1, lo, (lo + hi) / np.float32(2)).astype(np.float32)
+    out[n == 0] = np.nan
+    return out
 
 
 def decimate_mask(mask: np.ndarray, step: int) -> np.ndarray:

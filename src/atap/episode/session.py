@@ -140,6 +140,7 @@ class Session:
         self._tried: set[int] = set()   # candidate indices of the latest plan already handed out as NextView
         self._grasp_affordance: np.ndarray | None = None   # (M, 3) the set the grasp was ranked with
         self._scene_cache = None
+        self._ingest_s = 0.0        # seconds spent in add_observation since the last step (its perception_update)
         self.done = False
         self._observers: list[Observer] = []
         if isinstance(robot, AnyPose):
@@ -189,6 +190,7 @@ class Session:
         episode). A malformed frame raises InvalidObservationError and is not kept."""
         if not isinstance(obs, Observation):
             raise InvalidObservationError(f"expected an atap.observation.Observation, got {type(obs).__name__}")
+        t0 = time.perf_counter()
         obs = self.perception.condition(obs)   # validated first: a malformed frame is reported as such
         hint = getattr(self.masks, "hint_target", None)
         if hint is not None and self._state is not None and self._state.best is not None:
@@ -196,15 +198,16 @@ class Session:
         m = self.masks.masks(obs, self.task)
         self.notes.extend(f"frame {len(self.frames)} masks: {n}" for n in m.notes)
         self.perception.add_frame(obs, m.target, m.others)
+        self._ingest_s += time.perf_counter() - t0
 
     # ------------------------------------------------------------------ the loop
     def step(self, obs: Observation | None = None) -> NextView | GraspDecision:
         """Ingest ``obs`` (if given), re-run perception, and decide: next view or grasp."""
         if self.done:
             raise AtapError("this session already returned its grasp; start a new one with ATAP.start")
-        t0 = time.perf_counter()
         if obs is not None:
             self.add_observation(obs)
+        t0 = time.perf_counter()
         if not self.frames:
             raise AtapError("no observation yet: pass one to ATAP.start or session.step(obs)")
         notes: list[str] = []
@@ -219,7 +222,8 @@ class Session:
         if isinstance(self.robot, PerceivedScene):        # feasibility from perception: hand it the scene
             self.robot.update_scene(state.points, self.scene_points(), state.boxes)
         notes.extend(getattr(state, "notes", []) or [])
-        timings = {"perception_update": time.perf_counter() - t0, **dict(state.timings)}
+        timings = {"perception_update": self._ingest_s + time.perf_counter() - t0, **dict(state.timings)}
+        self._ingest_s = 0.0
         grasp_aware = self.config.grasp_aware_verification and isinstance(self.view_policy, ViewPlanner)
         plan = self.view_policy.plan(PlanContext(
             hypotheses=tuple(state.hypotheses), weights=state.weights, frames=tuple(self.frames), boxes=tuple(state.boxes),

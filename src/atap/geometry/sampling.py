@@ -23,6 +23,9 @@ def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray) -> tu
     if len(points) == 0:
         return (points, *extra)
     keys = np.floor(points / voxel).astype(np.int64)
-    _, idx = np.unique(keys, axis=0, return_index=True)
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1                # one int64 per voxel (row-major over the occupied box)
+    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    _, idx = np.unique(flat, return_index=True)
     idx = np.sort(idx)
     return (points[idx], *(e[idx] for e in extra))

@@ -22,11 +22,11 @@ from dataclasses import dataclass, fields, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-import open3d as o3d
 from scipy.spatial import cKDTree
 
 from atap.errors import ConfigError, PerceptionError
 from atap.geometry.camera import backproject
+from atap.geometry.planes import ransac_plane
 from atap.geometry.transforms import apply
 from atap.observation import Observation
 from atap.perception.rgbd_clustering import color_clusters
@@ -167,7 +167,7 @@ class GeometricSegmenter:
     """Plane removal + Euclidean clustering on depth (registry id ``"geometric"``, for real data).
 
     1. back-project valid depth (geometry.camera.backproject) and map to the base frame;
-    2. RANSAC the support plane (Open3D segment_plane, seeded) on voxel centroids, accepting the
+    2. RANSAC the support plane (:func:`~atap.geometry.planes.ransac_plane`, seeded) on voxel centroids, accepting the
        first of the largest planes whose normal is near base +z, refined by least squares;
        drop points less than max(``table_margin``, ``plane_sigma_k`` σ) above it (or below it), σ the
        robust spread of the plane's inliers (the sensor's noise, measured in the frame);
@@ -243,16 +243,14 @@ class GeometricSegmenter:
         cfg = self.params
         cos_tilt = np.cos(np.deg2rad(cfg.max_plane_tilt_deg))
         remaining = np.arange(len(centroids))
-        o3d.utility.random.seed(int(cfg.seed))
+        rng = np.random.default_rng(cfg.seed)
         for _ in range(cfg.plane_attempts):
             if len(remaining) < 3:
                 return None, 0.0
-            pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centroids[remaining]))
-            model, inliers = pcd.segment_plane(distance_threshold=cfg.plane_distance, ransac_n=3,
-                                               num_iterations=cfg.ransac_iterations)
-            inl = np.asarray(inliers, int)
-            plane = np.asarray(model, float)
-            if abs(plane[2]) / np.linalg.norm(plane[:3]) >= cos_tilt:
+            plane, inl = ransac_plane(centroids[remaining], cfg.plane_distance, cfg.ransac_iterations, rng)
+            if not len(inl):
+                return None, 0.0
+            if abs(plane[2]) >= cos_tilt:
                 inliers = centroids[remaining[inl]]
                 plane = _refine_plane(inliers, plane)
                 res = inliers @ plane[:3] + plane[3]

@@ -20,7 +20,7 @@ class GeometricSegmenterConfig(DictConfig):
     """Points lower than this above the support plane (or below it) are removed as table; raise it
     for noisy sensors, at the cost of the objects' lowest few millimetres."""
     ransac_iterations: int = 500
-    """Open3D segment_plane iterations (ransac_n = 3)."""
+    """RANSAC draws of the support plane (:func:`atap.geometry.planes.ransac_plane`, 3 points each)."""
     max_plane_tilt_deg: float = 25.0
     """The support plane's normal must be within this angle of base +z."""
     plane_attempts: int = 3
@@ -61,7 +61,7 @@ class GeometricSegmenterConfig(DictConfig):
     """After the first frame, the cluster whose centroid is nearest the last target centroid
     (within this radius) is the target; None scores every frame afresh."""
     seed: int = 0
-    """Seed of Open3D's RANSAC (o3d.utility.random.seed) for determinism."""
+    """Seed of the support plane's RANSAC (a numpy Generator: the same frame gives the same plane)."""
 
     def __post_init__(self) -> None:
         for name in ("voxel_size", "plane_distance", "table_margin", "cluster_eps", "max_height", "hint_radius",

@@ -148,9 +148,14 @@ class PandaKinematics:
         q = q.copy()
         history = []
         active = np.ones(len(q), bool)
+        n = len(q)
+        T, axes, origins, e = np.empty((n, 4, 4)), np.empty((n, 7, 3)), np.empty((n, 7, 3)), np.empty((n, 6))
+        moved = np.arange(n)              # rows whose q changed since their last fk (a stopped row keeps its error)
         for it in range(iters + 1):
-            T, axes, origins = self.fk(q)
-            e = np.concatenate([p_t - T[:, :3, 3], rot_weight * self._rot_error(T[:, :3, :3], R_t)], axis=1)
+            T[moved], axes[moved], origins[moved] = self.fk(q[moved])
+            Tm = T[moved]
+            e[moved] = np.concatenate([p_t[moved] - Tm[:, :3, 3],
+                                       rot_weight * self._rot_error(Tm[:, :3, :3], R_t[moved])], axis=1)
             err = np.linalg.norm(e, axis=1)
             best = np.repeat(err.reshape(-1, group).min(axis=1), group)
             history.append(err if per_seed else best)
@@ -160,15 +165,18 @@ class PandaKinematics:
                 active &= best >= 1e-4
             if it == iters or not active.any():
                 break
-            J = np.concatenate([_cross(axes, T[:, None, :3, 3] - origins), rot_weight * axes], axis=2)  # (N, 7, 6)
-            lam = damping * np.minimum(1.0, err / 0.05) + 1e-3   # less damping close to the goal
+            a = np.flatnonzero(active)
+            J = np.concatenate([_cross(axes[a], T[a, None, :3, 3] - origins[a]), rot_weight * axes[a]], axis=2)  # (A, 7, 6)
+            lam = damping * np.minimum(1.0, err[a] / 0.05) + 1e-3   # less damping close to the goal
             eye6 = lam[:, None, None] ** 2 * _EYE6
-            dq = self._dls_step(J, e, eye6)
-            blocked = ((q <= self.lower + 1e-9) & (dq < 0)) | ((q >= self.upper - 1e-9) & (dq > 0))
+            dq = self._dls_step(J, e[a], eye6)
+            qa = q[a]
+            blocked = ((qa <= self.lower + 1e-9) & (dq < 0)) | ((qa >= self.upper - 1e-9) & (dq > 0))
             if blocked.any():  # drop joints pressed against a limit and solve again with the others
-                dq = self._dls_step(J * ~blocked[..., None], e, eye6)
+                dq = self._dls_step(J * ~blocked[..., None], e[a], eye6)
             dq *= np.minimum(1.0, max_step / np.maximum(np.abs(dq).max(axis=1, keepdims=True), 1e-12))
-            q[active] = np.clip(q + dq, self.lower, self.upper)[active]
+            q[a] = np.clip(qa + dq, self.lower, self.upper)
+            moved = a
         return q, err
 
     @staticmethod
