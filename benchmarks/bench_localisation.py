@@ -5,7 +5,8 @@ session would (depth filters, decimation), and segmented by the geometric segmen
 :class:`~atap.perception.target_score.ShapePriorFitScore` at each ``--rho-scales`` value. Each cluster's
 size plausibility and fit ρ are computed once and re-weighted per scale, so the scales are compared on
 the same registrations. Prints, per task and scale, the share of scenes whose target mask has IoU ≥ 0.5
-against the GT mask (the failure flow's target-localisation test) and the mean IoU. Reads GT for the
+against the GT mask (the failure flow's target-localisation test) and the mean IoU, and per task the
+median time of the first frame's segmentation with its target choice (every cluster registered). Reads GT for the
 IoU only; dev seeds only (it exists to tune the segmenter on dev).
 
 Run: .venv/bin/python benchmarks/bench_localisation.py --tasks knife-cut,scissors-cut --seeds 0-29 \
@@ -15,6 +16,7 @@ Run: .venv/bin/python benchmarks/bench_localisation.py --tasks knife-cut,scissor
 from __future__ import annotations
 
 import argparse
+import time
 from collections import defaultdict
 
 import numpy as np
@@ -67,6 +69,7 @@ def main() -> None:
     scales = [float(s) for s in args.rho_scales.split(",")]
     parser = make_task_parser(cfg.task_parser)
     ious: dict[tuple[str, float], list[float]] = defaultdict(list)
+    seconds: dict[str, list[float]] = defaultdict(list)
     for task in args.tasks.split(","):
         for seed in args.seeds:
             world, scene = sample_scene(task, seed, sim.world, sim.scene, None, sim.execution,
@@ -78,7 +81,10 @@ def main() -> None:
                 score = CachedFitScore(cfg.perception)
                 for s in scales:
                     score.rho_scale = s
+                    t0 = time.perf_counter()
                     m = GeometricSegmenter(score_fn=score).masks(obs, spec).target
+                    if s == scales[0]:       # the first scale registers every cluster; the others reuse it
+                        seconds[task].append(time.perf_counter() - t0)
                     union = int(np.sum(m | gt))
                     ious[(task, s)].append(float(np.sum(m & gt) / union) if union else 0.0)
             finally:
@@ -88,6 +94,7 @@ def main() -> None:
             missed = [seed for seed, x in zip(args.seeds, v) if x < 0.5]
             print(f"{task:13s} rho_scale={s:<5g} IoU>=0.5 {100 * np.mean(v >= 0.5):5.1f} %  mean IoU {v.mean():.3f}  "
                   f"(n={len(v)}; IoU < 0.5 on seeds {missed})", flush=True)
+        print(f"{task:13s} segmentation with the target choice: median {np.median(seconds[task]):.3f} s", flush=True)
     for s in scales:
         v = np.concatenate([ious[(t, s)] for t in args.tasks.split(",")])
         print(f"{'all':13s} rho_scale={s:<5g} IoU>=0.5 {100 * np.mean(v >= 0.5):5.1f} %  mean IoU {v.mean():.3f}  (n={len(v)})")

@@ -75,3 +75,26 @@ def test_ik_iterations_match_the_all_rows_reference():
         q_ref, err_ref = _ik_reference(k, *args)
         np.testing.assert_array_equal(q, q_ref)
         np.testing.assert_array_equal(err, err_ref)
+
+
+def test_frame_points_are_back_projected_once_per_frame():
+    from dataclasses import replace
+
+    from atap.geometry.camera import backproject, intrinsics_from_fov
+    from atap.geometry.transforms import apply
+    from atap.perception.frame_points import frame_points
+
+    rng = np.random.default_rng(3)
+    depth = rng.uniform(0.4, 0.9, (24, 36)).astype(np.float32)
+    depth[rng.uniform(size=depth.shape) < 0.2] = np.nan
+    T = np.eye(4)
+    T[:3, 3] = [0.3, -0.1, 0.8]
+    obs = Observation(rgb=np.zeros((24, 36, 3), np.uint8), depth=depth, K=intrinsics_from_fov(36, 24, 90.0),
+                      T_base_cam=T)
+    pts, pix = frame_points(obs)
+    ref_cam, ref_pix = backproject(np.asarray(depth, float), obs.K)
+    np.testing.assert_array_equal(pts, apply(T, ref_cam))
+    np.testing.assert_array_equal(pix, ref_pix)
+    assert frame_points(obs)[0] is pts and not pts.flags.writeable
+    moved = replace(obs, T_base_cam=np.eye(4))                  # another frame: computed afresh
+    np.testing.assert_array_equal(frame_points(moved)[0], ref_cam)

@@ -66,3 +66,15 @@ def test_a_scissors_fragment_beats_a_box_of_the_right_size():
         frag, box = _scissors_fragment_and_box(seed)
         assert sharp(frag, "scissors") > 3 * sharp(box, "scissors") and sharp(box, "scissors") < 0.2, seed
         assert flat(box, "scissors") > 0.5, seed
+
+
+def test_the_session_perception_config_reaches_the_target_scorer():
+    """A perception override (here the flat tools' truncation test) is the one the first frame's target
+    choice registers with, not the defaults."""
+    from atap.episode.config import ATAPConfig
+    from atap.episode.session import AnyPose, Session
+
+    cfg = ATAPConfig().with_overrides(["perception.shape_prior.truncation_sigma=2.5"])
+    session = Session(cfg, TaskSpec("knife", "handle", "knife-cut"), AnyPose())
+    assert session.masks.score_fn.config.shape_prior.truncation_sigma == 2.5
+    assert make_mask_provider("geometric").score_fn.config.shape_prior.truncation_sigma == 1.0

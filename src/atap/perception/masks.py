@@ -25,10 +25,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from atap.errors import ConfigError, PerceptionError
-from atap.geometry.camera import backproject
 from atap.geometry.planes import ransac_plane
-from atap.geometry.transforms import apply
 from atap.observation import Observation
+from atap.perception.frame_points import frame_points
 from atap.perception.rgbd_clustering import color_clusters
 from atap.perception.segmenter_config import GeometricSegmenterConfig
 from atap.perception.size_prior import size_plausibility
@@ -263,8 +262,7 @@ class GeometricSegmenter:
         obs.validate()  # all-invalid depth etc. -> InvalidObservationError with a hint
         cfg = self.params
         h, w = obs.shape
-        pts_cam, pix = backproject(np.asarray(obs.depth), np.asarray(obs.K, float))
-        pts = apply(np.asarray(obs.T_base_cam, float), pts_cam)
+        pts, pix = frame_points(obs)
         plane, sigma = self._support_plane(self._voxelise(pts)[0])
         if plane is None and cfg.require_plane:
             raise PerceptionError(
@@ -438,11 +436,12 @@ MASK_PROVIDERS: dict[str, type] = {SimSegmentationMasks.id: SimSegmentationMasks
                                    GeometricSegmenter.id: GeometricSegmenter}
 
 
-def make_mask_provider(kind: str, **kw) -> MaskProvider:
+def make_mask_provider(kind: str, perception=None, **kw) -> MaskProvider:
     """Build a mask provider by registry id (``"sim"`` or ``"geometric"``) with its keyword arguments.
 
     "geometric" chooses the target by the category shape prior's registration fit
-    (:class:`~atap.perception.target_score.ShapePriorFitScore`) unless ``score="size"`` or a
+    (:class:`~atap.perception.target_score.ShapePriorFitScore`, with the session's ``perception``
+    PerceptionConfig: its shape prior and registration settings) unless ``score="size"`` or a
     ``score_fn`` is given.
     """
     cls = MASK_PROVIDERS.get(kind)
@@ -451,7 +450,7 @@ def make_mask_provider(kind: str, **kw) -> MaskProvider:
     if kind == "geometric" and kw.pop("score", "shape-prior") == "shape-prior" and "score_fn" not in kw:
         from atap.perception.target_score import ShapePriorFitScore
 
-        kw["score_fn"] = ShapePriorFitScore()
+        kw["score_fn"] = ShapePriorFitScore(perception)
     try:
         return cls(**kw)
     except TypeError as exc:

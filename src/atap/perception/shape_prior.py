@@ -38,13 +38,12 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from atap.errors import PerceptionError
-from atap.geometry.camera import backproject
-from atap.geometry.transforms import apply
 from atap.observation import Observation
 from atap.perception.category_models import KnifeModel, MugModel, ScissorsModel
 from atap.perception.cloud import FreeSpace
 from atap.perception.completion_mesh import sample_surface
 from atap.perception.config import ShapePriorConfig
+from atap.perception.frame_points import frame_points
 from atap.perception.types import Completion
 
 
@@ -80,10 +79,7 @@ def estimate_support_height(points: np.ndarray, frames: Sequence[Observation] | 
     rmax = float(np.linalg.norm(p[:, :2] - c, axis=1).max())
     zs = []
     for obs in frames:
-        d = np.asarray(obs.depth, float)
-        pc, _ = backproject(d, np.asarray(obs.K, float))
-        T = np.asarray(obs.T_base_cam, float)
-        q = apply(T, pc)
+        q = frame_points(obs)[0]
         r = np.linalg.norm(q[:, :2] - c, axis=1)
         sel = (r > rmax + ring[0]) & (r < rmax + ring[1]) & (q[:, 2] < zmin + 0.005)
         zs.append(q[sel, 2])
