@@ -26,13 +26,12 @@ from atap.episode.grasp_aware import add_grasp_view_term, grasp_support
 from atap.episode.snapshot import (SNAPSHOT_TOP_GRASPS, GraspSnapshot, Observer, StepSnapshot, hypothesis_snapshots,
                                    view_scores)
 from atap.errors import AtapError, ConfigError, EmptyMaskError, InvalidObservationError, PerceptionError
-from atap.geometry.camera import backproject
 from atap.geometry.sampling import voxel_downsample
-from atap.geometry.transforms import apply
 from atap.grasping.hypotheses import hypothesis_grasp_quality
 from atap.grasping.ranking import rank_grasps_with_info
 from atap.grasping.registry import make_grasp_generator
 from atap.observation import Observation
+from atap.perception.frame_points import frame_points
 from atap.perception.masks import make_mask_provider
 from atap.perception.pipeline import PerceptionPipeline
 from atap.perception.task import make_task_parser
@@ -335,8 +334,8 @@ class Session:
         c = self._state.points.mean(axis=0)
         pts = []
         for obs, tm in zip(self.frames, self.perception.target_masks):
-            p, _ = backproject(obs.depth, obs.K, ~tm)
-            p = apply(obs.T_base_cam, p)
+            p, pix = frame_points(obs)
+            p = p[~tm[pix[:, 0], pix[:, 1]]]
             pts.append(p[np.linalg.norm(p - c, axis=1) < self.config.scene_crop])
         allp = np.concatenate(pts) if pts else np.zeros((0, 3))
         out = voxel_downsample(allp, 0.004)[0]

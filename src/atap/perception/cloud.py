@@ -27,6 +27,7 @@ from atap.geometry.sampling import voxel_downsample
 from atap.geometry.transforms import apply
 from atap.observation import Observation
 from atap.perception.config import CloudConfig
+from atap.perception.frame_points import per_frame
 from atap.perception.types import Box
 
 
@@ -227,12 +228,14 @@ class FreeSpace:
     def __init__(self, frames: Sequence[Observation], window: int = 3, max_depth: float = 3.0) -> None:
         from scipy.ndimage import minimum_filter
 
-        self._frames = []
-        for obs in frames:
+        def seen_depth(obs):
             d = _valid_depth(obs, max_depth)
             d = np.where(np.isnan(d), -np.inf, d)  # unknown: never "seen through"
-            if window > 1:
-                d = minimum_filter(d, size=window, mode="nearest")
+            return (minimum_filter(d, size=window, mode="nearest") if window > 1 else d,)
+
+        self._frames = []
+        for obs in frames:
+            d = per_frame(obs, ("free_space", window, max_depth), lambda: seen_depth(obs))[0]
             T = np.asarray(obs.T_base_cam, float)
             R, t = T[:3, :3], T[:3, 3]
             self._frames.append((np.asarray(obs.K, float), R.T, -R.T @ t, d))
