@@ -13,8 +13,10 @@
 # Order: current first, then superseded, newest first; the index keeps this order.
 
 # --- current
+speed_v1: {purpose: "The speed profile of issue 36 (benchmarks/bench_episode.py --from docs/results/speed_v1 prints it): atap per-stage medians at 98be9bc and after the exact speed-ups, on dev seeds 0-2 of both worlds, on an idle machine; same outcomes in all 18 episodes.", status: current, superseded_by: null}
+dev_sensing_v2: {purpose: "Dev study of the realistic default world with reproducible perception-only segmentation (numpy RANSAC): atap beside recon-nbv, gt-grasp, the idealized world and noise 2; the headline is the default world.", status: current, superseded_by: null, headline: "atap"}
 dev_sensing_timing: {purpose: "The controlled time ratio of issue 32: atap on the realistic default and on the idealized world, back to back on an idle machine (its sensing_targets.md gives the ratio; its FGS figures are a subset of dev_sensing's).", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.sensor=l515]"}
-dev_sensing: {purpose: "Dev study of the realistic world (issue 32): atap on the L515 model with perception-only masks at several noise scales, beside the idealized world and gt-grasp; the headline is the default world.", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.noise_scale=1.0, world.sensor=l515]"}
+dev_sensing: {purpose: "Dev study of the realistic world (issue 32): atap on the L515 model with perception-only masks at several noise scales, beside the idealized world and gt-grasp; the headline is the default world. Its segmentation used Open3D RANSAC, which is not reproducible between runs.", status: superseded, superseded_by: dev_sensing_v2, headline: "atap [mask_provider=geometric, world.noise_scale=1.0, world.sensor=l515]"}
 test_v8_pooled3: {purpose: "The test5 freeze pooled over test5, test6 and test7 for atap, recon-nbv and gt-grasp: the main comparison.", status: current, superseded_by: null}
 test_v8c: {purpose: "The test5 freeze on split test7, atap against recon-nbv (with gt-grasp) only, to tighten the main comparison.", status: current, superseded_by: null}
 test_v8b: {purpose: "The test5 freeze (every method) on split test6, held-out scenes no earlier run used.", status: current, superseded_by: null}
