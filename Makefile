@@ -1,7 +1,7 @@
 # The two commands of the README: `make demo` and `make test`. Both set up .venv when missing.
 PY := .venv/bin/python
 
-.PHONY: setup demo test test-slow
+.PHONY: setup demo test test-slow docs
 setup:
 	@bash scripts/setup.sh
 
@@ -9,7 +9,11 @@ demo: setup
 	$(PY) -m atap demo --task mug-pour --seed 0 --out out/demo
 
 test: setup
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -m "not slow" -n auto --dist loadfile   # pytest-xdist: one worker per core, a file per worker
 
 test-slow: setup
 	$(PY) -m pytest -q -m slow
+
+docs: setup   # the MkDocs site (user pages docs/*.md + the API reference from the docstrings) into site/
+	@ATAP_DOCS=1 bash scripts/setup.sh
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict -q
