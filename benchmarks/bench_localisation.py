@@ -10,7 +10,7 @@ median time of the first frame's segmentation with its target choice (every clus
 IoU only; dev seeds only (it exists to tune the segmenter on dev).
 
 Run: .venv/bin/python benchmarks/bench_localisation.py --tasks knife-cut,scissors-cut --seeds 0-29 \
-        --rho-scales 0.1,0.3,1 [--scene-cache DIR] [--set world.noise_scale=2]
+        --rho-scales 0.1,0.3,1 [--fit-points 0 --fit-starts 0] [--scene-cache DIR] [--set world.noise_scale=2]
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ from atap.sim.scenes import sample_scene
 class CachedFitScore(ShapePriorFitScore):
     """ShapePriorFitScore whose (size, ρ) per cluster is computed once; ``rho_scale`` may change between calls."""
 
-    def __init__(self, config=None):
-        super().__init__(config, rho_scale=1.0)
+    def __init__(self, config=None, **fit):
+        super().__init__(config, rho_scale=1.0, **fit)
         self._terms: dict[bytes, tuple[float, float]] = {}
 
     def __call__(self, points, category, obs=None, support_z=None):
@@ -63,11 +63,16 @@ def main() -> None:
     ap.add_argument("--seeds", type=_seeds, default=_seeds("0-29"))
     ap.add_argument("--rho-scales", default="0.1,0.3,1")
     ap.add_argument("--scene-cache", default=None)
+    ap.add_argument("--fit-points", type=int, default=None,
+                    help="ShapePriorFitScore fit_points (default: its own; 0: the registration's max_obs_points)")
+    ap.add_argument("--fit-starts", type=int, default=None,
+                    help="ShapePriorFitScore fit_starts (default: its own; 0: the registration's n_fine)")
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     args = ap.parse_args()
     cfg, sim = load_study_config(None, args.overrides)
     scales = [float(s) for s in args.rho_scales.split(",")]
     parser = make_task_parser(cfg.task_parser)
+    fit = {k: (v or None) for k, v in (("fit_points", args.fit_points), ("fit_starts", args.fit_starts)) if v is not None}
     ious: dict[tuple[str, float], list[float]] = defaultdict(list)
     seconds: dict[str, list[float]] = defaultdict(list)
     for task in args.tasks.split(","):
@@ -78,7 +83,7 @@ def main() -> None:
                 spec = parser.parse(scene.task.instruction)
                 obs = PerceptionPipeline(cfg.perception).condition(world.observe())
                 gt = _gt_mask(world, obs, scene.target_id, obs.shape)
-                score = CachedFitScore(cfg.perception)
+                score = CachedFitScore(cfg.perception, **fit)
                 for s in scales:
                     score.rho_scale = s
                     t0 = time.perf_counter()

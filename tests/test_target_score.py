@@ -78,3 +78,18 @@ def test_the_session_perception_config_reaches_the_target_scorer():
     session = Session(cfg, TaskSpec("knife", "handle", "knife-cut"), AnyPose())
     assert session.masks.score_fn.config.shape_prior.truncation_sigma == 2.5
     assert make_mask_provider("geometric").score_fn.config.shape_prior.truncation_sigma == 1.0
+
+
+def test_fit_cost_bounds_reach_the_scorers_registration_and_bad_ones_are_refused():
+    import pytest
+
+    from atap.errors import ConfigError
+
+    s = ShapePriorFitScore()
+    assert (s.registration.config.max_obs_points, s.registration.config.n_fine) == (600, 4)
+    full = ShapePriorFitScore(fit_points=None, fit_starts=None)
+    assert (full.registration.config.max_obs_points, full.registration.config.n_fine) == (2000, 8)
+    assert not full.registration.config.flips
+    for bad in ({"fit_points": 0}, {"fit_starts": 2.5}):
+        with pytest.raises(ConfigError, match="positive int"):
+            ShapePriorFitScore(**bad)

@@ -37,15 +37,23 @@ class ShapePriorFitScore:
     needs_category = True  #: the geometric segmenter passes the task category
 
     def __init__(self, config: PerceptionConfig | None = None, support_z: float | None = None,
-                 rho_scale: float = 0.3):
+                 rho_scale: float = 0.3, fit_points: int | None = 600, fit_starts: int | None = 4):
         if not rho_scale > 0:
             raise ConfigError(f"ShapePriorFitScore rho_scale must be > 0, got {rho_scale!r}")
+        for name, v in (("fit_points", fit_points), ("fit_starts", fit_starts)):
+            if v is not None and not (isinstance(v, int) and v >= 1):
+                raise ConfigError(f"ShapePriorFitScore {name} must be a positive int or None, got {v!r}")
         self.rho_scale = float(rho_scale)
         self.config = config or PerceptionConfig()
         self.prior = make_shape_prior(self.config.shape_prior)
         # no flipped starts: the fit asks whether the cluster is the category in a resting pose (the prior's
-        # upright / lying fits); a flipped mug is a can with a handle, and would explain every can
-        self.registration = MultiHypothesisRegistration(replace(self.config.registration, flips=False))
+        # upright / lying fits); a flipped mug is a can with a handle, and would explain every can.
+        # fit_points / fit_starts bound the cost of a fit: at most that many of the cluster's points and ICP
+        # starts (None: the registration's max_obs_points / n_fine, 2000 / 8). 600 / 4 were chosen on dev by
+        # bench_localisation.py: the same first masks at IoU >= 0.5 as 2000 / 8, in 0.6x the time.
+        reg = self.config.registration
+        self.registration = MultiHypothesisRegistration(replace(
+            reg, flips=False, max_obs_points=fit_points or reg.max_obs_points, n_fine=fit_starts or reg.n_fine))
         self.support_z = support_z
         self._decimated: tuple[object, object] | None = None    # (frame, its decimated copy): one per frame
         self._models: dict[bytes, np.ndarray] = {}              # cluster points -> best registered model, this frame
