@@ -13,6 +13,7 @@
 # Order: current first, then superseded, newest first; the index keeps this order.
 
 # --- current
+localisation_fit: {purpose: "The target scorer's fit bounds (600 points, 4 ICP starts against 2000 / 8) chosen on dev by bench_localisation.py: the same first-mask IoU >= 0.5 share, less time; the printed outputs with their commands (README.md there).", status: current, superseded_by: null}
 speed_v1: {purpose: "The speed profile of issue 36 (benchmarks/bench_episode.py --from docs/results/speed_v1 prints it): atap per-stage medians at 98be9bc and after the exact speed-ups, on dev seeds 0-2 of both worlds, on an idle machine; same outcomes in all 18 episodes.", status: current, superseded_by: null}
 dev_sensing_v2: {purpose: "Dev study of the realistic default world with reproducible perception-only segmentation (numpy RANSAC): atap beside recon-nbv, gt-grasp, the idealized world and noise 2; the headline is the default world. The gt-grasp and idealized-world rows, and their run lines, are copied from dev_sensing (neither uses the segmenter; the code since gives the same rows).", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.noise_scale=1.0, world.sensor=l515]"}
 dev_sensing_timing: {purpose: "The controlled time ratio of issue 32: atap on the realistic default and on the idealized world, back to back on an idle machine (its sensing_targets.md gives the ratio; its FGS figures are a subset of dev_sensing's).", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.sensor=l515]"}
