@@ -8,7 +8,8 @@ medians of each variant and their ratios against the first are printed side by s
 - view decision: the wall time of one ``Session.step`` (timed from outside, alike in every version:
   ingesting its frame — conditioning, segmentation — fusion, registration, completion, affordance,
   termination, view feasibility, view scoring, the grasp-aware probe) less its grasp decision; the
-  first frame, ingested by ``ATAP.start``, counts to the first step;
+  first frame, ingested by ``ATAP.start``, counts to the first step, which is also reported alone
+  (it holds the first frame's target choice);
 - grasp decision: grasp generation + ranking (with its IK/collision checks), per episode;
 - loop (the closed loop: rendering, arm motion, every decision), execution (the simulated grasp),
   episode = loop + execution, per episode (the scene draw excluded);
@@ -47,7 +48,9 @@ GRASP_KEYS = ("grasp_generation", "grasp_ranking")
 STEP_PARTS = ("perception_update", "cloud", "registration", "completion", "feasibility", "view_scoring",
               "grasp_aware")
 # (metric, label, target) in print order; a target is seconds, or "0.5x" of the first variant
-METRICS = (("view_decision", "view decision (per step)", 0.3), ("grasp_decision", "grasp decision", 0.5),
+METRICS = (("view_decision", "view decision (per step)", 0.3),
+           ("first_view_decision", "first view decision (with the target choice)", None),
+           ("grasp_decision", "grasp decision", 0.5),
            ("loop", "loop", None), ("execution", "execution", None), ("episode", "loop + execution", "0.5x"),
            ("scene_draw", "fresh scene draw", 4.0)) + tuple((f"step.{k}", f"  {k} (per step)", None)
                                                               for k in STEP_PARTS)
@@ -171,7 +174,7 @@ def figures(row: dict) -> dict[str, list[float]]:
         return {}
     steps = row["step_timings"]
     view = [w - sum(s.get(k, 0.0) for k in GRASP_KEYS) for w, s in zip(row["step_walls"], steps)]
-    out = {"view_decision": view,
+    out = {"view_decision": view, "first_view_decision": view[:1],
            "grasp_decision": [sum(s.get(k, 0.0) for k in GRASP_KEYS) for s in steps if "grasp_generation" in s],
            "loop": [row["loop"]], "execution": [row["execution"]], "episode": [row["loop"] + row["execution"]]}
     for k in STEP_PARTS:
