@@ -218,8 +218,12 @@ def test_model_hint_leaves_out_the_support_under_the_target():
     seg.hint_target(model)
     m = seg.masks(obs, task).target
     assert (m & gts[1]).sum() == gts[1].sum() and (m & gts[2]).sum() < 0.1 * gts[2].sum()
+    # the first frame trims by the fit score's own model, registered from at most fit_points (600) of the
+    # cluster's points: its base may sit a hair off, so a few knife pixels (< 1 %) may go with the rail
     first = GeometricSegmenter(score_fn=ShapePriorFitScore()).masks(obs, task).target
-    assert (first & gts[1]).sum() == gts[1].sum() and (first & gts[2]).sum() < 0.3 * (merged & gts[2]).sum()
+    assert (first & gts[1]).sum() >= 0.99 * gts[1].sum() and (first & gts[2]).sum() < 0.3 * (merged & gts[2]).sum()
+    full = GeometricSegmenter(score_fn=ShapePriorFitScore(fit_points=None, fit_starts=None)).masks(obs, task).target
+    assert (full & gts[1]).sum() == gts[1].sum() and (full & gts[2]).sum() < 0.3 * (merged & gts[2]).sum()
 
 
 def test_size_prior_reads_an_object_seen_over_an_occluder_from_its_support():
