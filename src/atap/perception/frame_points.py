@@ -15,13 +15,13 @@ import numpy as np
 from atap.geometry.camera import backproject
 from atap.geometry.transforms import apply
 
-_CACHE_SIZE = 256
+_CACHE_SIZE = 48          # entries: an episode keeps a few per frame (points, free-space maps); about 3 MB each
 _cache: OrderedDict[tuple[int, Hashable], tuple[object, tuple[np.ndarray, ...]]] = OrderedDict()
 
 
 def per_frame(obs, key: Hashable, compute: Callable[[], tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
     """``compute()`` for the frame object ``obs`` and ``key``, once: later calls return the same read-only
-    arrays (the latest 256 entries are kept; an entry holds its frame, so the frame's id is not reused)."""
+    arrays (the latest _CACHE_SIZE entries are kept; an entry holds its frame, so the frame's id is not reused)."""
     k = (id(obs), key)
     hit = _cache.get(k)
     if hit is not None and hit[0] is obs:
