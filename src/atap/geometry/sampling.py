@@ -15,6 +15,15 @@ def fibonacci_hemisphere(n: int, min_elevation_rad: float = 0.0) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
+def voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
+    """(N,) int64: one key per voxel of edge ``voxel`` holding each point (N, 3), row-major over the
+    occupied box (equal keys = same voxel)."""
+    keys = np.floor(points / voxel).astype(np.int64)
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1
+    return (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+
+
 def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray) -> tuple[np.ndarray, ...]:
     """Keep one point per voxel of edge ``voxel`` (the first seen, deterministic).
 
@@ -22,10 +31,6 @@ def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray) -> tu
     """
     if len(points) == 0:
         return (points, *extra)
-    keys = np.floor(points / voxel).astype(np.int64)
-    keys -= keys.min(axis=0)
-    span = keys.max(axis=0) + 1                # one int64 per voxel (row-major over the occupied box)
-    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
-    _, idx = np.unique(flat, return_index=True)
+    _, idx = np.unique(voxel_keys(points, voxel), return_index=True)
     idx = np.sort(idx)
     return (points[idx], *(e[idx] for e in extra))

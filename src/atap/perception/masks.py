@@ -26,6 +26,7 @@ from scipy.spatial import cKDTree
 
 from atap.errors import ConfigError, PerceptionError
 from atap.geometry.planes import ransac_plane
+from atap.geometry.sampling import voxel_keys
 from atap.observation import Observation
 from atap.perception.frame_points import frame_points
 from atap.perception.rgbd_clustering import color_clusters
@@ -226,11 +227,7 @@ class GeometricSegmenter:
     # --- stages -------------------------------------------------------------------------------
     def _voxelise(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Voxel centroids (M, 3) and each point's voxel index (N,) into them."""
-        keys = np.floor(pts / self.params.voxel_size).astype(np.int64)
-        keys -= keys.min(axis=0)
-        span = keys.max(axis=0) + 1
-        flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]  # one int64 per voxel
-        _, inv = np.unique(flat, return_inverse=True)
+        _, inv = np.unique(voxel_keys(pts, self.params.voxel_size), return_inverse=True)
         inv = inv.reshape(-1)
         cnt = np.bincount(inv).astype(float)
         cen = np.stack([np.bincount(inv, weights=pts[:, k]) for k in range(3)], axis=1) / cnt[:, None]
