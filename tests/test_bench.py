@@ -133,6 +133,7 @@ def test_splits_are_disjoint_dev_and_held_out_test_seeds():
     assert splits["test2"] == set(range(1100, 1200)) and splits["test3"] == set(range(1200, 1300))
     assert splits["test4"] == set(range(1300, 1400)) and splits["test5"] == set(range(1400, 1500))
     assert splits["test6"] == set(range(1500, 1600)) and splits["test7"] == set(range(1600, 1700))
+    assert splits["test8"] == set(range(1700, 2000))
     names = sorted(splits)
     assert all(not splits[a] & splits[b] for i, a in enumerate(names) for b in names[i + 1:])
 
@@ -309,6 +310,8 @@ def test_resume_after_sigkill_has_every_episode_once(killed_and_resumed):
     for row in rows.values():
         if row["status"] == "ok":
             assert row["steps"] == 0 and row["o_aff_bin"] in ("low", "moderate", "high")
+            assert 0.0 <= row["v_aff"] <= 1.0 and row["v_aff_bin"] in ("hard", "moderate", "easy")
+            assert row["scene"]["view_space"]["n_candidates"] == 128 and row["timings"]["v_aff"] > 0
             assert row["timings"]["episode"] > 0
             assert row["config_hash"] == study_hash(effective_config("atap-no-active", ATAPConfig()).to_dict(),
                                                       SimConfig().to_dict())

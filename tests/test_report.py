@@ -100,7 +100,7 @@ def test_report_tables_and_plot(results):
 
     occ = (results / "occlusion.md").read_text()
     atap_occ = next(line for line in occ.splitlines() if line.startswith("| `atap` |"))
-    assert atap_occ == "| `atap` | 100.0 (1/1) | 100.0 (1/1) | 25.0 (1/4) |"
+    assert atap_occ == "| `atap` | 100.0 (1/1), 1.00 | 100.0 (1/1), 2.00 | 25.0 (1/4), 3.00 |"
     assert "Scenes per bin: low 1, moderate 1, high 4." in occ
     with Image.open(results / "occlusion.png") as im:
         assert im.format == "PNG" and im.size[0] > 300 and im.size[1] > 200

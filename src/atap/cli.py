@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from atap.errors import AtapError, ConfigError
@@ -51,7 +52,8 @@ def cmd_scene_show(args: argparse.Namespace) -> int:
 def cmd_scene_stats(args: argparse.Namespace) -> int:
     from atap.eval.scene_report import occlusion_stats
 
-    stats = occlusion_stats(args.task, args.seeds, objects_file=args.objects, progress=not args.quiet)
+    stats = occlusion_stats(args.task, args.seeds, objects_file=args.objects, progress=not args.quiet,
+                            scene_cache=args.scene_cache)
     print(stats.format())
     if args.json:
         with open(args.json, "w") as f:
@@ -102,7 +104,24 @@ def _csv(text: str) -> list[str]:
 #: before once its seeds are spent, declared before any run read it ("test2" and "test3" 2026-12-17,
 #: "test4" and "test5" 2026-12-18, "test6" 2026-12-18 before its run, "test7" 2026-12-18 before its run).
 SPLITS = {"dev": "0-99", "test": "1000-1099", "test2": "1100-1199", "test3": "1200-1299", "test4": "1300-1399",
-          "test5": "1400-1499", "test6": "1500-1599", "test7": "1600-1699"}
+          "test5": "1400-1499", "test6": "1500-1599", "test7": "1600-1699",
+          "test8": "1700-1999"}   # test8: the view-space study (issue 33), run once at its declared freeze
+
+
+def parse_budgets(text: str) -> list[int]:
+    """``--budgets 0,1,2,3,5`` -> [0, 1, 2, 3, 5]; ConfigError for an empty list, a non-integer or a negative T."""
+    out = []
+    for item in (x.strip() for x in str(text).split(",")):
+        try:
+            t = int(item)
+        except ValueError:
+            t = None
+        if t is None or str(t) != item.lstrip("+") or t < 0:
+            raise ConfigError(f"--budgets: {item!r} is not a view budget; give integers T >= 0, e.g. 0,1,2,3,5")
+        out.append(t)
+    if len(set(out)) != len(out):
+        raise ConfigError(f"--budgets lists a T twice: {text!r}")
+    return out
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -114,19 +133,24 @@ def cmd_bench(args: argparse.Namespace) -> int:
     seeds = args.seeds if args.seeds is not None else _seeds(SPLITS[args.split or "dev"])
     config, sim = load_study_config(args.config, args.set)
     methods = args.methods if args.methods else list(METHODS)
+    budgets = parse_budgets(args.budgets) if args.budgets is not None else [None]
     if args.rrd_dir:
         from atap.eval.viewer import require_rerun
 
         require_rerun()   # fail before any episode runs
-    specs = plan_episodes(args.tasks, seeds, methods, config, objects_file=args.objects,
-                          with_trace=args.artifacts, rrd_dir=args.rrd_dir, sim=sim,
-                          scene_cache=None if args.no_scene_cache else (args.scene_cache or
-                                                                        os.path.join(args.out, "scene_cache")))
+    specs = []
+    for T in budgets:    # one study per view budget, into the same results (the config hash tells them apart)
+        cfg = config if T is None else replace(config, planner=replace(config.planner, T=T))
+        specs += plan_episodes(args.tasks, seeds, methods, cfg, objects_file=args.objects,
+                               with_trace=args.artifacts, rrd_dir=args.rrd_dir, sim=sim,
+                               scene_cache=None if args.no_scene_cache else (args.scene_cache or
+                                                                             os.path.join(args.out, "scene_cache")))
     summary = run_bench(specs, args.out, executor=args.executor, workers=args.workers, ray_address=args.ray_address,
                         retries=args.retries, artifacts=args.artifacts, retry_errors=args.retry_errors,
                         progress=not args.quiet,
                         argv={k: v for k, v in vars(args).items() if k != "func"})
-    print(json.dumps({**summary.to_dict(), "config_hash": {s.method: s.config_hash for s in specs}}))
+    label = (lambda s: s.method) if args.budgets is None else (lambda s: f"{s.method}@T={s.config['planner']['T']}")
+    print(json.dumps({**summary.to_dict(), "config_hash": {label(s): s.config_hash for s in specs}}))
     return 0
 
 
@@ -166,10 +190,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--objects", default=None, help="YAML user-object spec")
     s.add_argument("--out", default="scene.png")
     s.set_defaults(func=cmd_scene_show)
-    s = scene.add_parser("stats", help="o_aff histogram and bin counts over seeds")
+    s = scene.add_parser("stats", help="o_aff and v_aff histograms and bin counts over seeds")
     s.add_argument("--task", default="mug-pour")
     s.add_argument("--seeds", type=_seeds, default=_seeds("0-99"))
     s.add_argument("--objects", default=None)
+    s.add_argument("--scene-cache", default=None, help="directory of accepted scene draws (as atap bench)")
     s.add_argument("--json", default=None, help="also write the stats as JSON here")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_scene_stats)
@@ -217,6 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="config override, repeatable (e.g. --set planner.T=3, "
                         "--set world.sensor=d435, --set world.noise_scale=2, --set mask_provider=sim)")
+    s.add_argument("--budgets", default=None, metavar="T,T,...",
+                   help="run every method at each view budget planner.T (e.g. 0,1,2,3,5) into the same results; "
+                        "`atap report` then draws FGS against T (budget.md / budget.png)")
     s.add_argument("--artifacts", action="store_true", help="also write each episode's full JSON (with trace)")
     s.add_argument("--rrd-dir", default=None, metavar="DIR",
                    help="also write one rerun recording per episode into DIR (needs atap[viewer]; off by default)")

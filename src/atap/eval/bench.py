@@ -156,6 +156,7 @@ def base_row(spec: EpisodeSpec) -> dict:
         "config": spec.config, "sim": spec.sim, "config_hash": spec.config_hash, "objects": spec.objects,
         "objects_sha": spec.objects_sha,
         "gs": False, "fgs": False, "steps": None, "o_aff": None, "o_aff_bin": None,
+        "v_aff": None, "v_aff_bin": None,
         "failure_stage": None, "failure_reason": "", "affordance_visibility": None,
         "affordance_precision": None, "affordance_loose_ok": None, "target_iou": None,
         "scene": None, "grasp": None, "execution": None, "trace_summary": [], "notes": [], "artifact": None,
@@ -202,17 +203,26 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
         from atap.sim.scenes import sample_scene
         from atap.sim.sim_config import SimConfig
 
+        from atap.episode.config import ATAPConfig
+        from atap.eval.view_space import view_space_exposure
+
         sim = SimConfig.from_dict(spec.sim)
         world, scene = sample_scene(spec.task, spec.seed, sim.world, sim.scene, spec.objects, sim.execution,
                                     cache_dir=spec.scene_cache)
+        t_scene = time.perf_counter() - t0
+        try:      # before the episode moves anything; the arm's joint state is left as it was
+            exposure = view_space_exposure(world, scene.target_id, ATAPConfig.from_dict(spec.config).planner)
+        except Exception:
+            world.close()
+            raise
     except Exception as e:  # noqa: BLE001
         row["timings"] = {"scene": time.perf_counter() - t0, "episode": time.perf_counter() - t0}
         return error_row(spec, e, traceback_tail(), where="scene", row=row)
-    t_scene = time.perf_counter() - t0
-    row.update(o_aff=float(scene.o_aff), o_aff_bin=scene.o_aff_bin, scene=scene.summary())
+    t_vaff = time.perf_counter() - t0 - t_scene
+    row.update(o_aff=float(scene.o_aff), o_aff_bin=scene.o_aff_bin, v_aff=exposure.v_aff, v_aff_bin=exposure.bin,
+               scene={**scene.summary(), "view_space": exposure.summary()})
     recorder = None
     try:
-        from atap.episode.config import ATAPConfig
         from atap.episode.sim_episode import run_episode
 
         if spec.rrd_dir:
@@ -226,14 +236,14 @@ def run_episode_spec(spec: EpisodeSpec) -> dict:
             recorder.log_outcome(result)
         d = result.to_dict(with_trace=True)
     except Exception as e:  # noqa: BLE001
-        row["timings"] = {"scene": t_scene, "episode": time.perf_counter() - t0}
+        row["timings"] = {"scene": t_scene, "v_aff": t_vaff, "episode": time.perf_counter() - t0}
         return error_row(spec, e, traceback_tail(), where="episode", row=row)
     finally:
         if recorder is not None:
             recorder.close()
         world.close()
     trace = d.pop("trace", [])
-    timings = {"scene": t_scene, **{k: float(v) for k, v in d.pop("timings").items()},
+    timings = {"scene": t_scene, "v_aff": t_vaff, **{k: float(v) for k, v in d.pop("timings").items()},
                "episode": time.perf_counter() - t0}
     if recorder is not None:
         timings["rrd_logging"] = recorder.seconds

@@ -24,8 +24,8 @@ from atap.eval.report import METHOD_ORDER, RULES, Cell, _header, _md_table, _ord
 ROBUSTNESS_CMD = ("`atap bench --split dev --methods atap,recon-nbv,gt-grasp --set world.noise_scale=X --out DIR` "
                   "for X in 0, 0.5, 1, 2 (into the same DIR; rows of different configs coexist), the reference "
                   "with `--set world.sensor=ideal`, then `atap report DIR`")
-BUDGET_CMD = ("`atap bench --split dev --methods atap,recon-nbv --set planner.T=X --out DIR` for X in 1, 3, 5 "
-              "(into the same DIR), then `atap report DIR`")
+BUDGET_CMD = ("`atap bench --split dev --methods atap,recon-nbv,oracle-nbv --budgets 0,1,2,3,5 --out DIR`, then "
+              "`atap report DIR`")
 
 
 class CurvePoint(NamedTuple):

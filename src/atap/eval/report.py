@@ -5,7 +5,9 @@ Writes into the results directory:
 * ``table.md`` / ``table.csv`` — Table I layout: GS, FGS, Steps per task and their average, methods
   in rows, with the number of scenes (n) and a 95 % Wilson interval on FGS; the paper's Table I
   beside it for comparison;
-* ``occlusion.md`` / ``occlusion.png`` — FGS per initial-occlusion bin (o_aff low / moderate / high);
+* ``occlusion.md`` / ``occlusion.png`` — FGS and Steps per initial-occlusion bin (o_aff low / moderate /
+  high), and ``view_space.md`` / ``.png`` per view-space bin (v_aff easy / moderate / hard) when the rows
+  have v_aff;
 * ``ablation_high_occlusion.md`` — Table II: atap vs atap-single-hyp (and atap-no-active) on the
   high-occlusion scenes (o_aff ≥ 0.6) that every compared method has;
 * ``failure_flow.md`` — unsuccessful episodes by failure stage per method, affordance precision and
@@ -35,6 +37,7 @@ import math
 import statistics
 from collections import Counter, defaultdict
 from pathlib import Path
+from typing import NamedTuple
 
 from atap.eval.paper import PAPER_TABLE_I, PAPER_TABLE_II
 from atap.eval.results import RESULTS_FILE, code_label, read_results, read_runs
@@ -298,22 +301,51 @@ def _paper_table(tasks: list[str]) -> str:
 
 
 # ---------------------------------------------------------------------------------------- occlusion
-def occlusion_table(rows: list[dict]) -> dict:
-    """variant -> bin -> Cell (rows with a known o_aff bin)."""
-    by = _group([r for r in rows if r.get("o_aff_bin")], "variant", "o_aff_bin")
-    return {v: {b: Cell(by.get((v, b), [])) for b in BINS} for v in variant_order(rows)}
+class BinMeasure(NamedTuple):
+    """A per-scene difficulty measure of the rows and the report file it is broken down in."""
+
+    field: str          #: the row's bin field, e.g. "o_aff_bin"
+    bins: tuple         #: bin names, easiest first
+    stem: str           #: report file stem (``.md`` / ``.png``)
+    title: str
+    definition: str
+
+
+BIN_MEASURES = (
+    BinMeasure("o_aff_bin", BINS, "occlusion", "FGS by initial affordance occlusion",
+               "Bins of o_aff = 1 − V_full / V_ref (initial view): low [0, 0.3), moderate [0.3, 0.6), high [0.6, 1]."),
+    BinMeasure("v_aff_bin", ("easy", "moderate", "hard"), "view_space", "FGS by view-space difficulty",
+               "Bins of v_aff, the share of the reachable candidate views from which at least half of the GT "
+               "affordance points that one view can see are visible (`atap.eval.view_space`): easy [0.4, 1], "
+               "moderate [0.15, 0.4), hard [0, 0.15). Rows written before v_aff have none and are left out."),
+)
+
+
+def occlusion_table(rows: list[dict], measure: BinMeasure = BIN_MEASURES[0]) -> dict:
+    """variant -> bin -> Cell (rows with a known bin of ``measure``)."""
+    by = _group([r for r in rows if r.get(measure.field)], "variant", measure.field)
+    return {v: {b: Cell(by.get((v, b), [])) for b in measure.bins} for v in variant_order(rows)}
 
 
 def write_occlusion(rows: list[dict], out: Path, results_dir) -> list[Path]:
-    table = occlusion_table(rows)
-    scenes = {b: len({(r["task"], r["seed"]) for r in rows if r.get("o_aff_bin") == b}) for b in BINS}
-    header = ["Method"] + [f"{b} (FGS %, k/n)" for b in BINS]
-    body = [[f"`{v}`"] + [f"{_pct(c.fgs_rate)} ({c.fgs}/{c.n})" for c in (cells[b] for b in BINS)]
+    """occlusion.md / .png (o_aff bins) and, when the rows have v_aff, view_space.md / .png."""
+    written = []
+    for m in BIN_MEASURES:
+        if any(r.get(m.field) for r in rows):
+            written += _write_bins(rows, out, results_dir, m)
+    return written
+
+
+def _write_bins(rows: list[dict], out: Path, results_dir, measure: BinMeasure) -> list[Path]:
+    table, bins = occlusion_table(rows, measure), measure.bins
+    scenes = {b: len({(r["task"], r["seed"]) for r in rows if r.get(measure.field) == b}) for b in bins}
+    header = ["Method"] + [f"{b} (FGS %, k/n, Steps)" for b in bins]
+    body = [[f"`{v}`"] + [f"{_pct(c.fgs_rate)} ({c.fgs}/{c.n}), {_num(c.steps)}" for c in (cells[b] for b in bins)]
             for v, cells in table.items()]
-    md = ["# FGS by initial affordance occlusion\n", _header(rows, results_dir),
-          "Bins of o_aff = 1 − V_full / V_ref (initial view): low [0, 0.3), moderate [0.3, 0.6), high [0.6, 1]. "
-          f"Scenes per bin: {', '.join(f'{b} {scenes[b]}' for b in BINS)}.\n", RULES + "\n", _md_table(header, body)]
-    p_md = out / "occlusion.md"
+    md = [f"# {measure.title}\n", _header(rows, results_dir),
+          f"{measure.definition} Scenes per bin: {', '.join(f'{b} {scenes[b]}' for b in bins)}. "
+          "Steps: mean viewpoint adjustments.\n", RULES + "\n", _md_table(header, body)]
+    p_md = out / f"{measure.stem}.md"
     p_md.write_text("\n".join(md))
 
     import matplotlib
@@ -326,7 +358,7 @@ def write_occlusion(rows: list[dict], out: Path, results_dir) -> list[Path]:
     width = 0.8 / max(len(variants), 1)
     for i, v in enumerate(variants):
         xs, ys, lo, hi = [], [], [], []
-        for j, b in enumerate(BINS):
+        for j, b in enumerate(bins):
             c = table[v][b]
             if not c.n:
                 continue
@@ -336,13 +368,13 @@ def write_occlusion(rows: list[dict], out: Path, results_dir) -> list[Path]:
             lo.append(max(0.0, 100 * (c.fgs_rate - l)))     # Wilson bounds at 0 % / 100 % can round past the rate
             hi.append(max(0.0, 100 * (h - c.fgs_rate)))
         ax.bar(xs, ys, width=width * 0.95, label=v, yerr=[lo, hi], capsize=2, error_kw={"lw": 0.8})
-    ax.set_xticks(range(len(BINS)), [f"{b}\n({scenes[b]} scenes)" for b in BINS])
+    ax.set_xticks(range(len(bins)), [f"{b}\n({scenes[b]} scenes)" for b in bins])
     ax.set_ylabel("FGS (%)")
     ax.set_ylim(0, 105)
-    ax.set_title("FGS by initial affordance occlusion (95% Wilson CI)", fontsize=9)
+    ax.set_title(f"{measure.title} (95% Wilson CI)", fontsize=9)
     ax.legend(fontsize=7, ncol=min(4, max(len(variants), 1)), frameon=False, loc="upper center",
               bbox_to_anchor=(0.5, -0.2))
-    p_png = out / "occlusion.png"
+    p_png = out / f"{measure.stem}.png"
     fig.savefig(p_png, bbox_inches="tight")
     plt.close(fig)
     return [p_md, p_png]

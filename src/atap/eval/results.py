@@ -22,6 +22,9 @@ objects, objects_sha   the ``--objects`` YAML path and the sha1 of its content (
 gs, fgs                grasp success / functional grasp success (false on error rows)
 steps                  viewpoint adjustments after the initial view (null when no episode ran)
 o_aff, o_aff_bin       initial affordance occlusion and its bin "low" | "moderate" | "high"
+v_aff, v_aff_bin       view-space difficulty: share of reachable candidate views exposing the GT
+                       affordance, and its bin "hard" | "moderate" | "easy" (``atap.eval.view_space``;
+                       null in rows written before it)
 failure_stage          null on FGS, else one of FAILURE_STAGES (null on error rows)
 failure_reason         free text ("ok" on FGS)
 affordance_visibility  GT affordance fraction seen in any view of the episode
@@ -30,12 +33,13 @@ affordance_precision   share of the predicted affordance points (the set the gra
 affordance_loose_ok    the loose criterion: predicted centroid or median within 2 cm
 target_iou             target localisation: the first frame's target mask against the GT mask
                        (IoU; null for gt-grasp and rows written before it)
-scene                  ``Scene.summary()`` (mode, attempt, n_clutter, rejections)
+scene                  ``Scene.summary()`` (mode, attempt, n_clutter, rejections) and
+                       ``view_space`` (v_aff's counts: candidates, reachable, exposing, V_ref*)
 grasp, execution       the GraspDecision and the execution outcome as dicts
 trace_summary          per planning step: t, decision, termination, H_t, r_t, n_feasible, view score
 notes                  the session's fallbacks
 artifact               relative path of the per-episode JSON (null without --artifacts)
-timings                seconds: scene, loop, execution, total (run_episode), episode (all), stage.*
+timings                seconds: scene, v_aff, loop, execution, total (run_episode), episode (all), stage.*
 runtime                executor, worker (host:pid), attempts, finished_at (UTC ISO), atap version
 =====================  ====================================================================
 

@@ -1,4 +1,4 @@
-"""Scene inspection: ``atap scene show`` figure and ``atap scene stats`` o_aff histogram."""
+"""Scene inspection: ``atap scene show`` figure and ``atap scene stats`` o_aff and v_aff histograms."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import numpy as np
 
 from atap.geometry.camera import project_to_pixels
 from atap.geometry.transforms import look_at
+from atap.eval.view_space import VAFF_BINS, v_aff_bin
 from atap.sim.gt_visibility import OAFF_BINS, o_aff_bin
 
 
@@ -68,7 +69,7 @@ def save_scene_figure(world, scene, out: str) -> None:
 
 @dataclass
 class OcclusionStats:
-    """o_aff values over seeds of one task, with the paper's bins, the occlusion modes, resampling
+    """o_aff and v_aff values over seeds of one task, with their bins, the occlusion modes, resampling
     attempts, rejection reasons and sampling times."""
 
     task: str
@@ -78,32 +79,44 @@ class OcclusionStats:
     modes: list[str] = field(default_factory=list)
     rejected: dict[str, int] = field(default_factory=dict)
     seconds: list[float] = field(default_factory=list)
+    v_aff: list[float] = field(default_factory=list)
 
-    def counts(self) -> dict[str, int]:
-        c = {b: 0 for b in OAFF_BINS}
-        for v in self.o_aff:
-            c[o_aff_bin(v)] += 1
+    def counts(self, measure: str = "o_aff") -> dict[str, int]:
+        """{bin: count} of ``measure`` ("o_aff" or "v_aff")."""
+        bins, name = (OAFF_BINS, o_aff_bin) if measure == "o_aff" else (VAFF_BINS, v_aff_bin)
+        c = {b: 0 for b in bins}
+        for v in getattr(self, measure):
+            c[name(v)] += 1
         return c
 
-    def mode_counts(self) -> dict[str, dict[str, int]]:
-        """mode -> {bin: count}."""
+    def mode_counts(self, measure: str = "o_aff") -> dict[str, dict[str, int]]:
+        """mode -> {bin of ``measure``: count}."""
+        bins, name = (OAFF_BINS, o_aff_bin) if measure == "o_aff" else (VAFF_BINS, v_aff_bin)
         out: dict[str, dict[str, int]] = {}
-        for m, v in zip(self.modes, self.o_aff):
-            out.setdefault(m, {b: 0 for b in OAFF_BINS})[o_aff_bin(v)] += 1
+        for m, v in zip(self.modes, getattr(self, measure)):
+            out.setdefault(m, {b: 0 for b in bins})[name(v)] += 1
         return out
 
-    def format(self) -> str:
-        n = len(self.o_aff)
-        hist, edges = np.histogram(self.o_aff, bins=10, range=(0.0, 1.0))
-        lines = [f"o_aff over {n} scenes of {self.task} (seeds {self.seeds[0]}-{self.seeds[-1]})"]
+    def _histogram(self, measure: str, bins: dict) -> list[str]:
+        values = getattr(self, measure)
+        n = len(values)
+        hist, edges = np.histogram(values, bins=10, range=(0.0, 1.0))
+        lines = [f"{measure} over {n} scenes of {self.task} (seeds {self.seeds[0]}-{self.seeds[-1]})"]
         for h, lo, hi in zip(hist, edges[:-1], edges[1:]):
             lines.append(f"  [{lo:.1f}, {hi:.1f}) {'#' * int(h):<40s} {h}")
-        for b, k in self.counts().items():
-            lo, hi = OAFF_BINS[b]
-            lines.append(f"  {b:9s} [{lo:.1f}, {min(hi, 1.0):.1f}{']' if hi > 1 else ')'}: {k:4d}  ({100 * k / max(n, 1):.0f}%)")
-        for m, c in sorted(self.mode_counts().items()):
+        for b, k in self.counts(measure).items():
+            lo, hi = bins[b]
+            lines.append(f"  {b:9s} [{lo:.2f}, {min(hi, 1.0):.2f}{']' if hi > 1 else ')'}: {k:4d}  ({100 * k / max(n, 1):.0f}%)")
+        for m, c in sorted(self.mode_counts(measure).items()):
             lines.append(f"  mode {m:6s} {sum(c.values()):4d} scenes: " + ", ".join(f"{b} {k}" for b, k in c.items()))
-        lines.append(f"  mean o_aff {np.mean(self.o_aff):.3f}; mean resampling attempts {np.mean(self.attempts):.2f}")
+        lines.append(f"  mean {measure} {np.mean(values):.3f}")
+        return lines
+
+    def format(self) -> str:
+        lines = self._histogram("o_aff", OAFF_BINS)
+        if self.v_aff:
+            lines += self._histogram("v_aff", VAFF_BINS)
+        lines.append(f"  mean resampling attempts {np.mean(self.attempts):.2f}")
         if self.rejected:
             lines.append("  rejected draws: " + ", ".join(f"{r} {k}" for r, k in sorted(self.rejected.items())))
         if self.seconds:
@@ -113,26 +126,34 @@ class OcclusionStats:
     def to_dict(self) -> dict:
         return {"task": self.task, "seeds": self.seeds, "o_aff": self.o_aff, "attempts": self.attempts,
                 "modes": self.modes, "rejected": self.rejected, "seconds": self.seconds,
-                "counts": self.counts(), "mode_counts": self.mode_counts()}
+                "counts": self.counts(), "mode_counts": self.mode_counts(), "v_aff": self.v_aff,
+                "v_aff_counts": self.counts("v_aff") if self.v_aff else {},
+                "v_aff_mode_counts": self.mode_counts("v_aff") if self.v_aff else {}}
 
 
-def occlusion_stats(task: str, seeds: list[int], objects_file: str | None = None, progress: bool = True) -> OcclusionStats:
-    """Sample each seed's scene of ``task`` and collect o_aff, modes, attempts and timings."""
+def occlusion_stats(task: str, seeds: list[int], objects_file: str | None = None, progress: bool = True,
+                    scene_cache: str | None = None, planner=None) -> OcclusionStats:
+    """Sample each seed's scene of ``task`` and collect o_aff, v_aff (for ``planner``'s candidates; default
+    PlannerConfig), modes, attempts and timings (sampling only; with ``scene_cache``, cached draws)."""
     import time
 
     from tqdm import tqdm
 
+    from atap.eval.view_space import view_space_exposure
     from atap.sim.scenes import sample_scene
 
     stats = OcclusionStats(task, list(seeds), [], [])
     for seed in tqdm(seeds, desc=f"scenes {task}", disable=not progress):
         t0 = time.perf_counter()
-        world, scene = sample_scene(task, seed, objects_file=objects_file)
+        world, scene = sample_scene(task, seed, objects_file=objects_file, cache_dir=scene_cache)
         stats.seconds.append(time.perf_counter() - t0)
+        try:
+            stats.v_aff.append(view_space_exposure(world, scene.target_id, planner).v_aff)
+        finally:
+            world.close()
         stats.o_aff.append(float(scene.o_aff))
         stats.attempts.append(scene.attempt + 1)
         stats.modes.append(scene.mode)
         for r, k in scene.rejected.items():
             stats.rejected[r] = stats.rejected.get(r, 0) + k
-        world.close()
     return stats
