@@ -14,6 +14,7 @@ nav:
   - Sensing: sensing.md
   - Speed: speed.md
   - Learned backends: learned_backends.md
+  - ROS bags: ros.md
   - API reference: api.md
   - Results:
       - Index: results/README.md

@@ -14,6 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from atap.errors import AtapError, ConfigError
+from atap.ros.options import add_bag_arguments
 
 
 def _seeds(text: str) -> list[int]:
@@ -69,6 +70,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
+    if args.from_bag:
+        from atap.ros.convert import cmd_record_bag
+
+        return cmd_record_bag(args)
     from atap.episode.recording import record_episode
 
     path = record_episode(args.task, args.seed, args.out, steps=args.steps)
@@ -83,8 +88,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.rrd:
         from atap.eval.viewer import RerunRecorder
 
-        recorder = RerunRecorder(args.rrd, name=f"plan-{args.recording}")
+        recorder = RerunRecorder(args.rrd, name=f"plan-{args.recording or args.bag}")
     try:
+        if args.bag or not args.recording:
+            if bool(args.bag) == bool(args.recording):
+                raise ConfigError("give a recording directory or --bag FILE (one of them)")
+            from atap.ros.convert import cmd_plan_bag
+
+            return cmd_plan_bag(args, observers=[recorder] if recorder else ())
         decision = plan_from_recording(args.recording, observers=[recorder] if recorder else ())
     finally:
         if recorder is not None:
@@ -213,13 +224,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--task", default="mug-pour")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--steps", type=int, default=1, help="number of frames to record (ATAP views)")
+    s.add_argument("--from-bag", default=None, metavar="FILE",
+                   help="convert this ROS 1 .bag / ROS 2 bag instead of simulating (docs/ros.md)")
     s.add_argument("out")
+    add_bag_arguments(s)
     s.set_defaults(func=cmd_record)
 
-    s = sub.add_parser("plan", help="run the planner over a recording and print the next decision")
-    s.add_argument("recording")
+    s = sub.add_parser("plan", help="run the planner over a recording (or a ROS bag) and print the decision")
+    s.add_argument("recording", nargs="?", default=None)
+    s.add_argument("--bag", default=None, metavar="FILE",
+                   help="replay a ROS 1 .bag / ROS 2 bag instead: one JSON line per synchronized frame")
     s.add_argument("--rrd", default=None, metavar="FILE",
                    help="also write a rerun recording of the steps (atap[viewer])")
+    add_bag_arguments(s)
     s.set_defaults(func=cmd_plan)
 
     s = sub.add_parser("bench", help="run methods × tasks × seeds into a resumable results.jsonl")

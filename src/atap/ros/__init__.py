@@ -1,0 +1,15 @@
+"""Replay of ROS 1 ``.bag`` and ROS 2 (sqlite3 / mcap) bags: eye-in-hand RGB-D frames as
+:class:`atap.observation.Observation`.
+
+``atap plan --bag FILE`` and ``atap record --from-bag FILE OUT`` (docs/ros.md). Modules:
+
+- :mod:`atap.ros.options`: :class:`~atap.ros.options.BagSpec` (topics, frames, sync tolerance) and its CLI options;
+- :mod:`atap.ros.decode`: ``sensor_msgs`` images and camera info to numpy;
+- :mod:`atap.ros.tf`: a /tf + /tf_static buffer with interpolation in time;
+- :mod:`atap.ros.sync`: approximate-time matching of the image streams;
+- :mod:`atap.ros.bag`: reading a bag (``rosbags``) into synchronized frames;
+- :mod:`atap.ros.convert`: a session over a bag's frames, and a bag to a recording folder.
+
+The optional dependency ``rosbags`` (``pip install -r requirements-ros.lock``) is imported only when a bag is
+read, so this package imports without it. Nothing here imports the simulator.
+"""
