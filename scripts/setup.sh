@@ -39,6 +39,25 @@ if [ "${ATAP_EXTRAS:-0}" = "1" ] && { [ ! -f .venv/.atap-extras ] || [ requireme
   touch .venv/.atap-extras
 fi
 
+# The live ROS 1 node (atap ros-node, docs/ros.md) with ATAP_EXTRAS=1: Debian 12's ROS 1 packages (built for
+# /usr/bin/python3; the node appends /usr/lib/python3/dist-packages to the end of sys.path). Installed once
+# (dpkg -s), as root; otherwise the command is printed. A failure leaves the rest of the setup: the node tests skip.
+ROS_APT="python3-rosmaster python3-rospy python3-sensor-msgs python3-geometry-msgs python3-std-msgs python3-std-srvs \
+python3-tf2-ros python3-tf2-msgs python3-message-filters python3-netifaces"
+# shellcheck disable=SC2086
+if [ "${ATAP_EXTRAS:-0}" = "1" ] && ! dpkg -s $ROS_APT >/dev/null 2>&1; then
+  if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
+    echo "[setup] installing the ROS 1 packages for atap ros-node (apt: $ROS_APT)"
+    if ! { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+           $ROS_APT >/dev/null; }; then
+      echo "[setup] warning: could not install the ROS 1 packages; atap ros-node and its tests are unavailable" >&2
+    fi
+  else
+    echo "[setup] the live ROS node (atap ros-node) needs Debian's ROS 1 packages. Run:" >&2
+    echo "    sudo apt-get update && sudo apt-get install -y --no-install-recommends $ROS_APT" >&2
+  fi
+fi
+
 # The docs site's tools (make docs): ATAP_DOCS=1
 if [ "${ATAP_DOCS:-0}" = "1" ] && { [ ! -f .venv/.atap-docs ] || [ requirements-docs.lock -nt .venv/.atap-docs ]; }; then
   echo "[setup] installing the docs tools (requirements-docs.lock: MkDocs, Material, mkdocstrings)"

@@ -1,4 +1,4 @@
-"""Command-line interface: ``atap parse | scene | demo | record | plan | bench | report``.
+"""Command-line interface: ``atap parse | scene | demo | record | plan | bench | report | ros-node``.
 
 Each sub-command imports what it needs lazily so ``atap parse`` stays fast.
 Exit codes: 0 success, 2 user error (bad instruction, bad input, bad config).
@@ -281,10 +281,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--methods", default=None,
                    help="report only these comma-separated method ids (e.g. the methods one split ran)")
     s.set_defaults(func=cmd_report)
+
+    s = sub.add_parser("ros-node", add_help=False,
+                       help="the live ROS 1 planner node (docs/ros.md; `atap ros-node --help`)")
+    s.add_argument("node_args", nargs=argparse.REMAINDER)
+    s.set_defaults(func=lambda a: cmd_ros_node(a.node_args))
     return p
 
 
+def cmd_ros_node(argv: list[str]) -> int:
+    """``atap ros-node ...``: :func:`atap.ros.node.main` with the rest of the command line (ROS remappings too)."""
+    from atap.ros.node import main as node_main
+
+    return node_main(argv)
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["ros-node"]:       # its own options and ROS remappings (name:=value) go to the node
+        return cmd_ros_node(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
