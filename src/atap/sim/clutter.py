@@ -27,6 +27,27 @@ def make_box(rng: np.random.Generator) -> ObjectModel:
     return finish("box", "box", parts, rng, random_rgba(rng), {"body": rng.uniform(150.0, 600.0)}, {"size": ext})
 
 
+def box_model(name: str, extent: np.ndarray, rgba=(0.55, 0.55, 0.6, 1.0), category: str = "support") -> ObjectModel:
+    """A box of ``extent`` (3,) m with its origin at the bottom face's centre (supports, occluders)."""
+    box = trimesh.creation.box(extents=extent)
+    box.apply_translation([0.0, 0.0, extent[2] / 2])
+    return ObjectModel(name=name, category=category, parts=[Part("body", box, [box.copy()])], rgba=rgba, mass=1.0)
+
+
+def make_tall_box(rng: np.random.Generator) -> ObjectModel:
+    """Packaging box (cereal/tea box) 12–24 cm tall: a typical occluder."""
+    ext = np.array([rng.uniform(0.05, 0.14), rng.uniform(0.03, 0.07), rng.uniform(0.12, 0.24)])
+    rgba = tuple(float(c) for c in np.r_[rng.uniform(0.2, 0.95, 3), 1.0])
+    m = box_model("tall_box", ext, rgba, category="box")
+    m.mass = float(rng.uniform(0.15, 0.5))
+    return m
+
+
+def make_occluder(rng: np.random.Generator) -> ObjectModel:
+    """An occluder of the \"boxes\" mode: a tall box (60 %) or a bottle."""
+    return make_tall_box(rng) if rng.random() < 0.6 else make_bottle(rng)
+
+
 def make_can(rng: np.random.Generator) -> ObjectModel:
     """Closed cylindrical can: radius 2.5-4 cm, height 6-14 cm."""
     r, h = rng.uniform(0.025, 0.04), rng.uniform(0.06, 0.14)

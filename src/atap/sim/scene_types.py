@@ -27,7 +27,7 @@ TASKS: dict[str, TaskDef] = {
     "scissors-cut": TaskDef("scissors-cut", "scissors", "loop", "cut the paper"),
 }
 
-OCCLUSION_MODES = ("none", "stand", "pose", "boxes")   #: see the atap.sim.scenes module docstring
+OCCLUSION_MODES = ("none", "stand", "pose", "boxes", "bin")   #: see the atap.sim.scenes module docstring
 
 
 def _default_mode_weights() -> dict[str, dict[str, float]]:
@@ -58,6 +58,14 @@ class SceneConfig(DictConfig):
     stand_cover: tuple[float, float] = (0.4, 1.0)
     """The stand is placed to hide between c and c + 0.15 of the affordance points the initial camera
     would see (o_aff's V_ref), c drawn from this range (stands give moderate as well as high o_aff)."""
+    bin_margin_long: tuple[float, float] = (0.03, 0.05)
+    """"bin" mode: range of the gap (m) between the target's footprint and the bin's boards along its long axis."""
+    bin_margin_short: tuple[float, float] = (0.09, 0.12)
+    """"bin" mode: the same along its short axis, room for the open hand (about 20 cm across its fingers' travel)."""
+    bin_height: tuple[float, float] = (0.22, 0.30)
+    """"bin" mode: range of the boards' height (m)."""
+    bin_wall_thickness: float = 0.015
+    """"bin" mode: the boards' thickness (m)."""
     keep_out: float = 0.06
     """Non-occluding clutter keeps its footprint this far (m, xy) from the GT affordance."""
     min_target_pixels: int = 150
@@ -85,6 +93,10 @@ class SceneConfig(DictConfig):
         lo, hi = self.n_box_occluders
         if not 1 <= lo <= hi:
             raise ConfigError(f"n_box_occluders={self.n_box_occluders}: need 1 <= low <= high")
+        for name in ("bin_margin_long", "bin_margin_short", "bin_height"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise ConfigError(f"{name}={getattr(self, name)}: need 0 < low <= high (m)")
         if not 0.0 <= self.p_mug_on_side <= 1.0:
             raise ConfigError("p_mug_on_side must lie in [0, 1]")
         for cat, w in self.mode_weights.items():

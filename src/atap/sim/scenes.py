@@ -17,7 +17,11 @@ pose". Each seed draws one *occlusion mode* (``SceneConfig.mode_weights``, per t
   least 15 cm off it, half of them lying on their side with the handle down at the table), so the
   mug's own body hides it (own-pose occlusion, moderate to high o_aff);
 * ``"boxes"`` — 1–2 tall boxes / bottles stand next to the affordance (3 cm off), each where it
-  hides the most of it (moderate to high where the target is far from the image centre, low near it).
+  hides the most of it (moderate to high where the target is far from the image centre, low near it);
+* ``"bin"``   — the target stands in a deep bin (:mod:`atap.sim.walls`: four fixed boards 22–30 cm
+  high, 3–5 cm beyond it along its long axis and 9–12 cm, room for the open hand, along its short
+  one), its affordance turned toward the initial camera (±45°) behind the near board: only views
+  looking down the opening see it. Not in the default weights (opt in with ``scene.mode_weights``).
 
 Occluders leave the affordance reachable: the scene is rejected unless the solvability check finds
 a grasp the simulated hand can execute. ``atap scene stats --task T --seeds 0-99`` prints a task's
@@ -51,16 +55,17 @@ from scipy.spatial.transform import Rotation
 from atap.errors import ConfigError
 from atap.geometry.transforms import apply, make_T
 from atap.sim import layout
-from atap.sim.clutter import make_cake_stand
+from atap.sim.clutter import box_model, make_cake_stand, make_occluder
 from atap.sim.grasp_exec import GraspExecConfig
 from atap.sim.gt_antipodal import GTGrasp
 from atap.sim.gt_grasps import executed_gt_grasp, gt_affordance_grasps
 from atap.sim.gt_visibility import occlusion_o_aff
-from atap.sim.model import ObjectModel, Part
-from atap.sim.objects import make_bottle, make_clutter, make_target
+from atap.sim.model import ObjectModel
+from atap.sim.objects import make_clutter, make_target
 from atap.sim.occlusion import hidden_by, ray_xy_at, reference_visible, shadows
 from atap.sim.scene_cache import SceneCache, scene_key
 from atap.sim.scene_types import TASKS, Scene, SceneConfig, TaskDef
+from atap.sim.walls import place_bin
 from atap.sim.world import World, WorldConfig
 
 #: (width, height) in whose pixels SceneConfig.min_target_pixels is counted (the camera of the scene set's
@@ -84,25 +89,6 @@ def _rest_on(model: ObjectModel, R: np.ndarray, xy: np.ndarray, z_surface: float
     """Pose with rotation R whose lowest vertex sits 1 mm above z_surface at (x, y)."""
     zmin = float(np.min((model.mesh.vertices @ R.T)[:, 2]))
     return make_T(R, np.array([xy[0], xy[1], z_surface - zmin + 0.001]))
-
-
-def _box_model(name: str, extent: np.ndarray, rgba=(0.55, 0.55, 0.6, 1.0), category: str = "support") -> ObjectModel:
-    box = trimesh.creation.box(extents=extent)
-    box.apply_translation([0.0, 0.0, extent[2] / 2])
-    return ObjectModel(name=name, category=category, parts=[Part("body", box, [box.copy()])], rgba=rgba, mass=1.0)
-
-
-def _tall_box(rng: np.random.Generator) -> ObjectModel:
-    """Packaging box (cereal/tea box) 12–24 cm tall: a typical occluder."""
-    ext = np.array([rng.uniform(0.05, 0.14), rng.uniform(0.03, 0.07), rng.uniform(0.12, 0.24)])
-    rgba = tuple(float(c) for c in np.r_[rng.uniform(0.2, 0.95, 3), 1.0])
-    m = _box_model("tall_box", ext, rgba, category="box")
-    m.mass = float(rng.uniform(0.15, 0.5))
-    return m
-
-
-def _occluder(rng: np.random.Generator) -> ObjectModel:
-    return _tall_box(rng) if rng.random() < 0.6 else make_bottle(rng)
 
 
 # ============================================================================ placement
@@ -163,6 +149,8 @@ def _target_rotation(task: TaskDef, model: ObjectModel, mode: str, rng: np.rando
     to_camera = np.arctan2(eye[1] - xy[1], eye[0] - xy[0])
     if mode == "none":
         yaw = to_camera + rng.uniform(-np.deg2rad(80), np.deg2rad(80)) - heading
+    elif mode == "bin":
+        yaw = to_camera + rng.uniform(-np.deg2rad(45), np.deg2rad(45)) - heading
     elif mode == "pose":
         yaw = to_camera + np.pi + rng.uniform(-np.pi / 6, np.pi / 6) - heading
     elif mode == "stand":
@@ -181,7 +169,7 @@ def _support_for(model: ObjectModel) -> ObjectModel:
     """A rail of height SUPPORT_HEIGHT and 1 cm width under the object's long (x) axis, 80 % of its
     length, centred under it. Fingers closing on a handle, or through a scissors loop, pass beside it."""
     length = float(np.ptp(model.mesh.vertices[:, 0]))
-    return _box_model("support", np.array([0.8 * length, 0.010, layout.SUPPORT_HEIGHT]))
+    return box_model("support", np.array([0.8 * length, 0.010, layout.SUPPORT_HEIGHT]))
 
 
 def _place_target(world: World, task: TaskDef, model: ObjectModel, mode: str, rng: np.random.Generator,
@@ -281,7 +269,7 @@ def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator,
     hidden = np.zeros(len(aff), bool)
     ids = []
     for _ in range(n):
-        m = _occluder(rng)
+        m = make_occluder(rng)
         best = None
         for _ in range(16):
             R = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
@@ -354,6 +342,11 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
         occluder_ids: list[int] = []
         if mode == "stand":
             occluder_ids = [_place_stand(world, target_id, rng, placer, cfg)]
+        elif mode == "bin":
+            occluder_ids = place_bin(world, target_id, rng, placer, cfg.bin_margin_long, cfg.bin_margin_short,
+                                     cfg.bin_height, cfg.bin_wall_thickness) or []
+            if not occluder_ids:
+                raise SceneRejected("bin_unplaceable")
         elif mode == "boxes":
             k = min(n, int(rng.integers(cfg.n_box_occluders[0], cfg.n_box_occluders[1] + 1)))
             occluder_ids = _place_boxes(world, target_id, k, rng, placer)
