@@ -21,11 +21,12 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E
 
 from atap.cli import main as cli_main  # noqa: E402
 from atap.episode.recording import load_recording, plan_from_recording, record_episode  # noqa: E402
+from atap.ros.convert import plan_from_bag  # noqa: E402
 from atap.errors import AtapError, MissingDependencyError  # noqa: E402
 from atap.ros.bag import read_frames  # noqa: E402
 from atap.ros.decode import decode_color, decode_depth  # noqa: E402
-from atap.ros.errors import BagTopicError, TransformError, TransformExtrapolationError, \
-    UnsupportedEncodingError  # noqa: E402
+from atap.ros.errors import BagError, BagSyncError, BagTopicError, CorruptBagError, TransformError, \
+    TransformExtrapolationError, UnsupportedEncodingError  # noqa: E402
 from atap.ros.options import BagSpec  # noqa: E402
 from atap.ros.sync import approximate_sync  # noqa: E402
 from atap.ros.tf import TFBuffer, transform  # noqa: E402
@@ -117,17 +118,19 @@ def _png(arr) -> bytes:
     return buf.getvalue()
 
 
-def write_episode_bag(path, kind, frames, labels, color="rgb8", depth="32FC1", masks=True, drop=()):
+def write_episode_bag(path, kind, frames, labels, color="rgb8", depth="32FC1", masks=True, drop=(),
+                      depth_offset=4_000_000, static_parent="panda_hand"):
     """A bag of the recorded frames as an eye-in-hand RealSense would publish them: frame i's images at
     t_i = T0 + 1 s + 2 i s (depth 4 ms and masks 2 ms later), /tf panda_link0 -> panda_hand sampled 7 ms
     before and 5 ms after each frame and once mid-way between frames, and two static links on /tf_static.
     Also a colour image without depth (dropped by the sync) and an extra frame before the first /tf sample
-    (skipped). drop: roles of the default streams to leave out."""
+    (skipped). drop: roles of the default streams to leave out; depth_offset: ns from a colour image's stamp
+    to its depth image's; static_parent: the parent frame of camera_link on /tf_static."""
     b = BagWriter(path, kind)
     d = BagSpec()
     T_hand_opt = T_HAND_LINK @ T_LINK_OPT
     if "tf_static" not in drop:
-        b.tf("/tf_static", T0, [("panda_hand", "camera_link", T_HAND_LINK),
+        b.tf("/tf_static", T0, [(static_parent, "camera_link", T_HAND_LINK),
                                 ("camera_link", "camera_color_optical_frame", T_LINK_OPT)])
 
     def put_color(t, rgb):
@@ -142,7 +145,7 @@ def write_episode_bag(path, kind, frames, labels, color="rgb8", depth="32FC1", m
         h, w = obs.depth.shape
         put_color(t, obs.rgb)
         if "depth" not in drop:
-            td = t + 4_000_000
+            td = t + depth_offset
             if depth == "32FC1":
                 b.image(d.depth, td, obs.depth.astype(np.float32), "32FC1")
             else:
@@ -192,6 +195,18 @@ def _same_decision(got, live):
     assert got["decision"] == live["decision"]
     key = "T_base_cam" if live["decision"] == "view" else "T_base_grasp"
     assert np.allclose(np.array(got[key], float), np.array(live[key], float), atol=1e-6)
+    if live["decision"] == "grasp":
+        assert got["ok"] == live["ok"] and abs(got["width"] - live["width"]) < 1e-9
+
+
+def _cli_error(capsys, bag, *extra):
+    """`atap plan --bag` exits 2 with one line on stderr, `error: TypeName: ...`; that line."""
+    capsys.readouterr()
+    rc = cli_main(["plan", "--bag", str(bag), "--instruction", "pour some water", *extra])
+    cap = capsys.readouterr()
+    assert rc == 2 and cap.out == "", (rc, cap.out)
+    assert cap.err.endswith("\n") and cap.err.count("\n") == 1 and cap.err.startswith("error: "), cap.err
+    return cap.err.strip()
 
 
 @pytest.mark.parametrize("kind,name,color", [("ros1", "ep.bag", "rgb8"), ("mcap", "ep_mcap", "png"),
@@ -397,3 +412,121 @@ def test_without_rosbags_the_error_names_the_lock(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)
     with pytest.raises(MissingDependencyError, match="pip install -r requirements-ros.lock"):
         require_rosbags()
+
+
+def test_sync_failure_gives_the_closest_offset_and_the_option(tmp_path, capsys, episode):
+    """Depth 45 ms after colour, tolerance 20 ms: no set; the error gives the closest colour-depth offset, the
+    tolerance and the option, and the tolerance it suggests does synchronize the frames."""
+    _, _, frames, labels, _ = episode
+    bag = write_episode_bag(tmp_path / "late_depth.bag", "ros1", frames, labels, depth_offset=45_000_000)
+    with pytest.raises(BagSyncError) as err:
+        list(read_frames(bag, BagSpec(masks=MASKS)))
+    msg = str(err.value)
+    assert "closest stamps are colour-depth 0.0450 s, colour-masks 0.0020 s apart" in msg, msg
+    assert "more than the sync tolerance 0.02 s" in msg and "--sync-tolerance 0.045" in msg
+    assert isinstance(err.value, BagError) and err.value.tolerance == 0.02 and abs(err.value.closest - 0.045) < 1e-9
+    line = _cli_error(capsys, bag)
+    assert line.startswith("error: BagSyncError: no synchronized frames in") and "colour-depth 0.0450 s" in line
+    lines, _ = _plan_lines(capsys, bag, "--masks-topic", MASKS, "--sync-tolerance", "0.045")
+    assert [ln["frame"] for ln in lines] == [0, 1]
+
+
+def _truncated(src, dst, fraction=0.5):
+    data = src.read_bytes()
+    dst.write_bytes(data[:int(len(data) * fraction)])
+    return dst
+
+
+@pytest.mark.parametrize("case", ["ros1-half", "random-bytes", "mcap-half", "sqlite3-half", "sqlite3-damaged"])
+def test_corrupt_or_truncated_bag_gives_a_typed_error(tmp_path, capsys, episode, case):
+    _, _, frames, labels, _ = episode
+    f1, l1 = frames[:1], labels[:1]
+    if case == "ros1-half":
+        bag = _truncated(write_episode_bag(tmp_path / "ok.bag", "ros1", f1, l1), tmp_path / "half.bag")
+    elif case == "random-bytes":
+        bag = tmp_path / "random.bag"
+        bag.write_bytes(np.random.default_rng(0).bytes(64_000))
+    else:
+        kind = case.split("-")[0]
+        ext = "mcap" if kind == "mcap" else "db3"
+        bag = write_episode_bag(tmp_path / "ep", kind, f1, l1)
+        store = bag / f"ep.{ext}"
+        if case.endswith("half"):
+            _truncated(store, store)
+        else:             # damaged pages in the middle of the database: fails while reading the messages
+            data = bytearray(store.read_bytes())
+            mid = len(data) // 2
+            data[mid:mid + 4096] = np.random.default_rng(1).bytes(4096)
+            store.write_bytes(bytes(data))
+    with pytest.raises(CorruptBagError, match=r"cannot read bag .*: damaged or not a bag") as err:
+        list(read_frames(bag, BagSpec(masks=MASKS)))
+    assert isinstance(err.value, BagError) and "\n" not in str(err.value)
+    assert _cli_error(capsys, bag).startswith("error: CorruptBagError: cannot read bag")
+
+
+def test_tf_without_a_path_names_the_bags_frames(tmp_path, capsys, episode):
+    _, _, frames, labels, _ = episode
+    f1, l1 = frames[:1], labels[:1]
+    bag = write_episode_bag(tmp_path / "split.bag", "ros1", f1, l1, static_parent="panda_link8")
+    with pytest.raises(TransformError, match=r"from 'camera_color_optical_frame' to 'panda_link0': they are in "
+                                             r"separate TF trees .*the bag's frames: tree 'panda_link0': "
+                                             r"panda_link0, panda_hand; tree 'panda_link8': panda_link8, "
+                                             r"camera_color_optical_frame, camera_link"):
+        list(read_frames(bag))
+    assert "tree 'panda_link8'" in _cli_error(capsys, bag)
+    bag = write_episode_bag(tmp_path / "nobase.bag", "ros1", f1, l1)
+    with pytest.raises(TransformError, match=r"target frame 'base_link' is not in the bag's /tf or /tf_static "
+                                             r"\(frames: camera_color_optical_frame, camera_link, panda_hand, "
+                                             r"panda_link0\)"):
+        list(read_frames(bag, BagSpec(base_frame="base_link")))
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory, episode):
+    """recorded(task, seed): a 2-frame simulated episode's recording dir (mug-pour seed 2 is ``episode``'s)."""
+    cache = {("mug-pour", 2): episode[0]}
+
+    def get(task, seed):
+        if (task, seed) not in cache:
+            cache[task, seed] = record_episode(task, seed, tmp_path_factory.mktemp("rec") / f"{task}_{seed}", steps=2)
+        return cache[task, seed]
+    return get
+
+
+def _round_trip(tmp_path, rec, kinds):
+    """Each bag kind of the recording replays, frame by frame, to the live session's final decision."""
+    meta, frames, labels = load_recording(rec)
+    live = json.loads((rec / "live_decision.json").read_text())
+    for kind in kinds:
+        bag = write_episode_bag(tmp_path / (f"{kind}.bag" if kind == "ros1" else kind), kind, frames, labels)
+        got = list(plan_from_bag(bag, meta["instruction"], BagSpec(masks=MASKS)))
+        assert [f.index for f, _ in got] == list(range(len(frames))), kind
+        assert all(d.kind == "view" for _, d in got[:-1])
+        _same_decision(got[-1][1].to_dict(), live)
+
+
+@pytest.mark.parametrize("task,seed,ros2", [("mug-pour", 2, "sqlite3"), ("knife-cut", 0, "mcap"),
+                                            ("scissors-cut", 2, "mcap")])
+def test_round_trip_one_episode_per_task(tmp_path, recorded, task, seed, ros2):
+    _round_trip(tmp_path, recorded(task, seed), ("ros1", ros2))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("task", ["mug-pour", "knife-cut", "scissors-cut"])
+def test_round_trip_three_episodes_per_task(tmp_path, recorded, task, seed):
+    """The issue's target: decisions identical to the live session on >= 3 episodes per task, ROS 1 and both
+    ROS 2 storages."""
+    _round_trip(tmp_path, recorded(task, seed), ("ros1", "mcap", "sqlite3"))
+
+
+def test_plan_bag_writes_an_rrd(tmp_path, capsys, episode):
+    """docs/ros.md's walk-through: `atap plan --bag run.bag --instruction ... --rrd out/plan.rrd`."""
+    pytest.importorskip("rerun", reason="rerun-sdk is not installed")
+    _, _, frames, labels, live = episode
+    bag = write_episode_bag(tmp_path / "run.bag", "ros1", frames, labels)
+    rrd = tmp_path / "out" / "plan.rrd"
+    lines, _ = _plan_lines(capsys, bag, "--masks-topic", MASKS, "--rrd", str(rrd))
+    assert [ln["frame"] for ln in lines] == [0, 1]
+    _same_decision(lines[-1], live)
+    assert rrd.stat().st_size > 10_000

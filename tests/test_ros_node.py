@@ -85,7 +85,7 @@ def test_core_errors_view_unreachable_and_no_arrival_check(episode):
     _, meta, frames, labels, _, ref = episode
     core = PlannerNodeCore(robot="none", masks=True, arrival_tolerance=None, clock=lambda: 0)
     core.set_instruction(meta["instruction"])
-    assert core.handle_frame(_frame(frames[0], None, 1)).status["error"].startswith("this node reads a masks")
+    assert "this node reads a masks" in core.handle_frame(_frame(frames[0], None, 1)).status["error"]
     bad = Frame(frames[0].rgb, frames[0].depth[:10], frames[0].K, frames[0].T_base_cam, 2, labels[0])
     out = core.handle_frame(bad)                                             # the session rejects the frame
     assert out.kind == "none" and "InvalidObservationError" in out.status["error"]
@@ -101,6 +101,63 @@ def test_core_errors_view_unreachable_and_no_arrival_check(episode):
     core.close()
     with pytest.raises(Exception, match="unknown robot"):
         PlannerNodeCore(robot="ur5")
+
+
+def _image_msg(a, enc, stamp_ns, ros1=True):
+    """A ROS 1 (bytes data, secs/nsecs) or ROS 2 (array data, sec/nanosec) style ``sensor_msgs/Image``."""
+    a = np.ascontiguousarray(a)
+    data = a.tobytes() if ros1 else array.array("B", a.tobytes())
+    sec, ns = divmod(int(stamp_ns), 10**9)
+    stamp = SimpleNamespace(secs=sec, nsecs=ns) if ros1 else SimpleNamespace(sec=sec, nanosec=ns)
+    return SimpleNamespace(header=SimpleNamespace(stamp=stamp), height=a.shape[0], width=a.shape[1], encoding=enc,
+                           is_bigendian=0, step=a.nbytes // a.shape[0], data=data)
+
+
+def test_core_rejects_bad_messages_and_keeps_running(episode):
+    """An unsupported encoding, a depth image of another size, a frame without TF, a camera info of another
+    size and a NaN pose: each is logged (once per reason), counted and reported in the status error, and the
+    session goes on to the same decisions."""
+    _, meta, frames, labels, _, ref = episode
+    logged = []
+    core = PlannerNodeCore(robot="perceived", masks=True, arrival_tolerance=None, clock=lambda: 0,
+                           log=logged.append)
+    core.set_instruction(meta["instruction"])
+    obs = frames[0]
+    h, w = obs.depth.shape
+    info = SimpleNamespace(width=w, height=h, K=tuple(np.asarray(obs.K).reshape(-1)))
+
+    def msgs(i, stamp, color=None, depth=None, info_=info, T="own"):
+        o = frames[i]
+        return (color or _image_msg(o.rgb, "rgb8", stamp), depth or _image_msg(o.depth, "32FC1", stamp), info_,
+                o.T_base_cam if isinstance(T, str) else T, _image_msg(labels[i].astype(np.uint16), "mono16", stamp))
+
+    bad = [("UnsupportedEncodingError: color: colour encoding 'yuv422'",
+            msgs(0, 10, color=_image_msg(obs.rgb[..., :2], "yuv422", 10))),
+           ("UnsupportedEncodingError: color: colour encoding 'yuv422'",     # the same reason: not logged again
+            msgs(0, 11, color=_image_msg(obs.rgb[..., :2], "yuv422", 11))),
+           ("InvalidObservationError: rgb must be (H, W, 3) = (700, ",           # depth of another size
+            msgs(0, 12, depth=_image_msg(obs.depth[:700], "32FC1", 12))),
+           ("no TF for the camera", msgs(0, 13, T=None)),
+           ("camera info is", msgs(0, 14, info_=SimpleNamespace(width=w + 2, height=h, K=info.K))),
+           ("InvalidObservationError: T_base_cam must be a finite", msgs(0, 15, T=np.full((4, 4), np.nan))),
+           (f"UnsupportedEncodingError: depth: a {h}x{w} 32FC1 image needs",      # a truncated image
+            msgs(0, 16, depth=SimpleNamespace(**{**vars(_image_msg(obs.depth, "32FC1", 16)), "data": b"\0" * 100})))]
+    for n, (why, m) in enumerate(bad, 1):
+        out = core.handle_messages(*m)
+        assert out.kind == "none" and why in out.status["error"], (why, out.status["error"])
+        assert out.status["frames_rejected"] == n and out.status["state"] == "waiting_for_frame"
+        assert core.session is None
+    assert len(logged) == len(bad) - 1 and all(t.startswith("atap planner: rejected frame at") for t in logged)
+    out = core.handle_messages(*msgs(0, 20))
+    assert out.kind == "view" and np.allclose(out.T, ref[0].T_base_cam, atol=1e-6) and out.status["error"] is None
+    out = core.handle_messages(*msgs(1, 21, color=_image_msg(frames[1].rgb[..., :2], "yuv422", 21)))   # mid-episode
+    assert out.kind == "none" and out.status["state"] == "waiting_for_view" and core.pending is not None
+    assert core.handle_frame(_frame(frames[1], labels[1][:5], 22)).status["error"].endswith(
+        f"label image is (5, {w}), the frame ({h}, {w})")
+    out = core.handle_messages(*msgs(1, 23))
+    assert out.kind == "grasp" and np.allclose(out.T, ref[1].T_base_grasp, atol=1e-6)
+    assert out.status["frames_used"] == 2 and out.status["frames_rejected"] == len(bad) + 2
+    core.close()
 
 
 def test_frame_from_ros1_and_ros2_style_messages(episode):
@@ -244,19 +301,23 @@ tf_static.sendTransform([tstamped("panda_hand", "camera_link", np.array(hand_lin
 sent = []
 
 
-def send(i, at=None):
-    """Frame i's images, with the camera at frame ``at``'s pose (default i's own), stamped now."""
+def send(i, at=None, bad=None):
+    """Frame i's images, with the camera at frame ``at``'s pose (default i's own), stamped now; bad: "encoding"
+    (a yuv422 colour image), "depth_size" (a depth image 8 rows short) or "no_tf" (no /tf at its stamp)."""
     obs, stamp = frames[i], rospy.Time.now()
     T = frames[i if at is None else at].T_base_cam
-    tf.sendTransform(tstamped("panda_link0", "panda_hand", T @ np.linalg.inv(T_hand_opt), stamp))
+    if bad != "no_tf":
+        tf.sendTransform(tstamped("panda_link0", "panda_hand", T @ np.linalg.inv(T_hand_opt), stamp))
     info = ros.CameraInfo(height=obs.depth.shape[0], width=obs.depth.shape[1], distortion_model="plumb_bob",
                           D=[0.0] * 5, K=list(np.asarray(obs.K, float).reshape(-1)), R=list(np.eye(3).reshape(-1)),
                           P=list(np.hstack([obs.K, np.zeros((3, 1))]).reshape(-1)))
     info.header.stamp = stamp
     pubs["info"].publish(info)
     pubs["masks"].publish(image(labels[i].astype(np.uint16), "mono16", stamp))
-    pubs["depth"].publish(image(obs.depth.astype(np.float32), "32FC1", stamp))
-    pubs["color"].publish(image(obs.rgb, "rgb8", stamp))
+    depth = obs.depth[:-8] if bad == "depth_size" else obs.depth
+    pubs["depth"].publish(image(depth.astype(np.float32), "32FC1", stamp))
+    color = image(obs.rgb[..., :2], "yuv422", stamp) if bad == "encoding" else image(obs.rgb, "rgb8", stamp)
+    pubs["color"].publish(color)
     sent.append(stamp.to_nsec())
 
 
@@ -265,6 +326,13 @@ wait(last_status(lambda s: s["last_ignored"] == "no instruction"), "the frame wi
 pubs["instruction"].publish(ros.String(meta["instruction"]))
 wait(last_status(lambda s: s["state"] == "waiting_for_frame" and s["instruction"] == meta["instruction"]),
      "the instruction")
+rejected = []
+for n, (bad, why) in enumerate((("encoding", "UnsupportedEncodingError"), ("depth_size", "InvalidObservationError"),
+                                ("no_tf", "TF panda_link0 -> camera_color_optical_frame")), 1):
+    send(0, bad=bad)                                         # logged, an error status, the node keeps running
+    wait(last_status(lambda s: s["frames_rejected"] == n), f"the {bad} frame to be rejected")
+    rejected.append(got["status"][-1])
+    assert why in rejected[-1]["error"] and rejected[-1]["state"] == "waiting_for_frame", rejected[-1]
 send(0)
 wait(lambda: got["next_view"], "the next view")
 send(0)                                                      # the arm has not moved: ignored
@@ -280,7 +348,7 @@ resp = rospy.ServiceProxy(f"/{node}/start", ros.Trigger)()
 wait(last_status(lambda s: s["state"] == "waiting_for_frame" and s["decision"] is None), "the restart by ~start")
 with open(out_path, "w") as f:
     json.dump({"next_view": got["next_view"], "grasp": got["grasp"], "grasp_width": got["grasp_width"],
-               "done": done, "sent": sent, "start": [resp.success, resp.message]}, f)
+               "done": done, "sent": sent, "start": [resp.success, resp.message], "rejected": rejected}, f)
 '''
 
 
@@ -355,9 +423,9 @@ def test_node_publishes_the_live_decisions(ros_master, episode, tmp_path, reques
     assert node.poll() is None                                  # still running after the episode
     assert len(got["next_view"]) == 1 and len(got["grasp"]) == 1 and len(got["grasp_width"]) == 1
     view, grasp = got["next_view"][0], got["grasp"][0]
-    assert view["frame_id"] == "panda_link0" and view["stamp_ns"] == got["sent"][1]
+    assert view["frame_id"] == "panda_link0" and view["stamp_ns"] == got["sent"][4]
     assert np.allclose(view["T"], ref[0].T_base_cam, atol=1e-6)
-    assert grasp["stamp_ns"] == got["sent"][3]
+    assert grasp["stamp_ns"] == got["sent"][6]
     assert np.allclose(grasp["T"], ref[1].T_base_grasp, atol=1e-6)
     assert np.allclose(grasp["T"], live["T_base_grasp"], atol=1e-6)
     assert abs(got["grasp_width"][0] - live["width"]) < 1e-9
@@ -365,3 +433,6 @@ def test_node_publishes_the_live_decisions(ros_master, episode, tmp_path, reques
     assert done["frames_used"] == 2 and done["frames_ignored"] == 1 and done["decision"]["decision"] == "grasp"
     assert done["trace"]["decision"] == "grasp" and done["instruction"] == meta["instruction"]
     assert got["start"][0] is True
+    assert [r["frames_rejected"] for r in got["rejected"]] == [1, 2, 3] and done["frames_rejected"] == 3
+    log = (tmp_path / "node.log").read_text()
+    assert "rejected frame at" in log and "UnsupportedEncodingError" in log and "yuv422" in log

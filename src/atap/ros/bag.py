@@ -20,9 +20,10 @@ from atap.errors import InvalidObservationError, MissingDependencyError
 from atap.observation import Observation
 from atap.ros.decode import CAMERA_INFO, COMPRESSED, IMAGE, camera_matrix, decode_color, decode_depth, decode_labels, \
     stamp_ns
-from atap.ros.errors import BagError, BagTopicError, TransformExtrapolationError
+from atap.ros.errors import BagError, BagSyncError, BagTopicError, CorruptBagError, \
+    TransformExtrapolationError
 from atap.ros.options import BagSpec
-from atap.ros.sync import approximate_sync
+from atap.ros.sync import approximate_sync, closest_spread
 from atap.ros.tf import TFBuffer
 
 INSTALL_HINT = "pip install -r requirements-ros.lock  (or pip install 'atap[ros]')"
@@ -70,14 +71,46 @@ def bag_path(path: str | Path) -> Path:
     return p
 
 
+REPAIR_HINT = "damaged or not a bag (one cut short may be repaired by `rosbag reindex` / `ros2 bag reindex`)"
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
 def _open(path: Path):
+    """An open AnyReader; CorruptBagError (one line) for a file rosbags cannot open, whatever it raises."""
     highlevel, typesys = require_rosbags()
     try:   # bags without embedded definitions (older ROS 2 sqlite3 bags) read with the Humble types
         reader = highlevel.AnyReader([path], default_typestore=typesys.get_typestore(typesys.Stores.ROS2_HUMBLE))
         reader.open()
-    except highlevel.AnyReaderError as e:
-        raise BagError(f"cannot read bag {path}: {e}") from None
+    except Exception as e:       # AnyReaderError, or e.g. UnicodeDecodeError from a file of random bytes
+        raise CorruptBagError(f"cannot read bag {path} ({_one_line(e)}): {REPAIR_HINT}") from None
     return reader
+
+
+def _messages(reader, conns, path: Path):
+    """(connection, raw) of ``reader.messages``; CorruptBagError when reading fails part-way (a damaged chunk
+    or database page)."""
+    it = None
+    while True:
+        try:
+            it = it or iter(reader.messages(connections=conns))
+            conn, _, raw = next(it)
+        except StopIteration:
+            return
+        except Exception as e:       # AnyReaderError, apsw.CorruptError, struct.error, ...
+            raise CorruptBagError(f"cannot read bag {path} ({_one_line(e)}): {REPAIR_HINT}") from None
+        yield conn, raw
+
+
+def _deserialize(reader, raw, conn, path: Path):
+    try:
+        return reader.deserialize(raw, conn.msgtype)
+    except Exception as e:
+        raise CorruptBagError(f"bag {path}: a {conn.msgtype} message on {conn.topic} does not deserialize "
+                              f"({_one_line(e)}); the bag is damaged or its message definitions are wrong") from None
 
 
 def _topic_list(topics: dict[str, str]) -> str:
@@ -148,8 +181,8 @@ def read_frames(path: str | Path, spec: BagSpec = BagSpec(), strict_tf: bool = F
         role_of = _roles(spec, topics, path)
         conns = [c for c in reader.connections if c.topic in role_of]
         index = _Index()
-        for conn, _, raw in reader.messages(connections=conns):
-            index.add(role_of[conn.topic], reader.deserialize(raw, conn.msgtype))
+        for conn, raw in _messages(reader, conns, path):
+            index.add(role_of[conn.topic], _deserialize(reader, raw, conn, path))
         streams = {r: index.stamps[r] for r in ("color", "depth", "masks") if r != "masks" or spec.masks}
         for role, stamps in [*streams.items(), ("info", index.infos)]:
             if not stamps:
@@ -162,19 +195,37 @@ def read_frames(path: str | Path, spec: BagSpec = BagSpec(), strict_tf: bool = F
         tol = int(round(spec.tolerance * 1e9))
         sets = approximate_sync(streams, tol, pivot="color")
         if not sets:
-            span = {r: f"{len(s)} in [{min(s) * 1e-9:.3f}, {max(s) * 1e-9:.3f}] s" for r, s in streams.items()}
-            raise BagError(f"no synchronized frames in {path} within --sync-tolerance {spec.tolerance} s "
-                           f"(stamps: {span}); try a larger tolerance")
+            raise _sync_error(streams, spec, path)
         unmatched = len(streams["color"]) - len(sets)
         if unmatched:
             notes.append(f"{unmatched} of {len(streams['color'])} colour images had no depth"
                          f"{'/masks' if spec.masks else ''} partner within {spec.tolerance} s")
         poses = _poses(index, sets, spec, strict_tf, notes)
         yield from _decode(reader, conns, role_of, index, sets, poses, spec, path)
-    except highlevel.AnyReaderError as e:      # a message that does not deserialize
-        raise BagError(f"cannot read bag {path}: {e}") from None
+    except highlevel.AnyReaderError as e:      # anything else rosbags reports on a damaged bag
+        raise CorruptBagError(f"cannot read bag {path} ({_one_line(e)}): {REPAIR_HINT}") from None
     finally:
         reader.close()
+
+
+def _sync_error(streams: dict[str, list[int]], spec: BagSpec, path: Path) -> BagSyncError:
+    """Why no set synchronized: the closest colour-depth (and colour-masks) offsets against the tolerance, and
+    the --sync-tolerance that would admit the closest set."""
+    spread, offsets = closest_spread(streams, "color")
+    span = "; ".join(f"{len(s)} {r} stamps in [{min(s) * 1e-9:.3f}, {max(s) * 1e-9:.3f}] s"
+                     for r, s in streams.items())
+    near = ", ".join(f"colour-{r} {o * 1e-9:.4f} s" for r, o in offsets.items())
+    if spread > int(round(spec.tolerance * 1e9)):
+        why = f"more than the sync tolerance {spec.tolerance:g} s"
+        need = -(-spread // 1_000_000) / 1000             # seconds, rounded up to the millisecond
+    else:                # within it, but no such messages are each other's nearest (bursts, repeated stamps)
+        why = f"within the sync tolerance {spec.tolerance:g} s but not each other's nearest messages"
+        need = 2 * spec.tolerance
+    return BagSyncError(
+        f"no synchronized frames in {path}: the closest stamps are {near} apart (the closest set spans "
+        f"{spread * 1e-9:.4f} s), {why} ({span}); raise it with --sync-tolerance SEC, e.g. --sync-tolerance "
+        f"{need:g} (BagSpec.tolerance in the library), or check the topics are the same camera's",
+        closest=spread * 1e-9, tolerance=spec.tolerance)
 
 
 def _poses(index: _Index, sets: list[dict[str, int]], spec: BagSpec, strict_tf: bool, notes: list[str]) -> dict:
@@ -210,7 +261,7 @@ def _decode(reader, conns, role_of, index: _Index, sets, poses, spec: BagSpec, p
     counters = {r: 0 for r in wanted}
     nxt, out = 0, 0
     decoders = {"color": decode_color, "depth": decode_depth, "masks": decode_labels}
-    for conn, _, raw in reader.messages(connections=conns):
+    for conn, raw in _messages(reader, conns, path):
         role = role_of[conn.topic]
         if role not in wanted:
             continue
@@ -218,7 +269,7 @@ def _decode(reader, conns, role_of, index: _Index, sets, poses, spec: BagSpec, p
         k = wanted[role].get(i)
         if k is None:
             continue
-        pending[k][role] = decoders[role](reader.deserialize(raw, conn.msgtype), conn.msgtype, conn.topic)
+        pending[k][role] = decoders[role](_deserialize(reader, raw, conn, path), conn.msgtype, conn.topic)
         while nxt < len(order) and len(pending[order[nxt]]) == need:
             k = order[nxt]
             yield _frame(out, index, sets[k], pending.pop(k), poses[k], spec, path)

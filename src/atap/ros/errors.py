@@ -9,6 +9,20 @@ class BagError(ConfigError):
     """A bag cannot be replayed as asked: unreadable, or no synchronized frame in it."""
 
 
+class CorruptBagError(BagError):
+    """The bag file is damaged: truncated (e.g. the recorder was killed), not a bag at all, or a message in it
+    does not deserialize; the message says what ``rosbags`` reported."""
+
+
+class BagSyncError(BagError):
+    """No colour + depth (+ masks) set synchronizes within the tolerance. ``closest``: the smallest spread (s) of
+    a colour image's stamp and its nearest depth (and masks) stamps in the bag; ``tolerance``: the one used (s)."""
+
+    def __init__(self, message: str, closest: float | None = None, tolerance: float | None = None):
+        super().__init__(message)
+        self.closest, self.tolerance = closest, tolerance
+
+
 class BagTopicError(BagError):
     """A topic the replay needs is missing from the bag or has the wrong type; the message lists the bag's topics."""
 

@@ -13,6 +13,10 @@ node's private namespace, ``/atap_planner/`` by default):
   ``~grasp`` (``PoseStamped``, the atap grasp frame in the base frame) and ``~grasp_width``
   (``std_msgs/Float64``, metres), ``~status`` (``std_msgs/String``, JSON of ``PlannerNodeCore.status``).
 
+A bad message never stops the node: a frame that does not decode (an unsupported encoding, a wrong size),
+has no TF at its stamp or that the session rejects is logged (``rospy.logwarn``, once per distinct reason) and
+published as the status ``error`` (``PlannerNodeCore.reject``); the next good frame goes on.
+
 It never moves the arm. The ROS 1 Python packages are Debian's (``apt-get install python3-rospy ...``, for
 ``/usr/bin/python3``): :func:`import_ros` appends their directory to the *end* of ``sys.path`` when they are not
 importable, so this environment's own numpy, PyYAML and Pillow keep priority. This module imports rospy only
@@ -133,7 +137,7 @@ class PlannerNode:
         self.base = self.spec.base_frame.lstrip("/")
         self.core = PlannerNodeCore(robot=self.opt.robot, masks=bool(self.spec.masks),
                                     arrival_tolerance=arrival(self.opt.arrival_tolerance),
-                                    clock=lambda: rospy.Time.now().to_nsec())
+                                    clock=lambda: rospy.Time.now().to_nsec(), log=rospy.logwarn)
         self.cond = threading.Condition()
         self.latest = None                       # the newest synchronized message set not yet handled
         self.commands: list = []                 # ("instruction", text) | ("view_unreachable", reason)
@@ -204,36 +208,40 @@ class PlannerNode:
                 else:
                     self.publish(self.core.view_unreachable(value), rospy.Time.now())
             if msgs is not None and not commands:        # a frame older than a new instruction is stale anyway
-                self.handle(msgs)
+                try:
+                    self.handle(msgs)
+                except Exception as e:                   # a bug or a malformed message: report, keep running
+                    self.publish(self.core.reject(f"{type(e).__name__}: {e} (in the node)"), rospy.Time.now())
 
     def handle(self, msgs) -> None:
-        from atap.ros.node_core import Output, frame_from_messages, stamp_to_ns
+        """One synchronized message set: TF at the colour stamp, then the core (which rejects a bad message with
+        an error status instead of raising: an unsupported encoding, a wrong size, no TF)."""
+        from atap.ros.node_core import stamp_to_ns
 
         color, depth = msgs[0], msgs[1]
-        stamp_ns = stamp_to_ns(color.header.stamp)
-        why = self.core.check_frame(stamp_ns)
+        stamp = color.header.stamp
+        why = self.core.check_frame(stamp_to_ns(stamp))
         if why is not None:
-            return self.publish(self.core.ignore(why), color.header.stamp)
+            return self.publish(self.core.ignore(why), stamp)
         if self.info is None:
-            return self.publish(self.core.ignore(f"no camera info on {self.spec.info} yet"), color.header.stamp)
+            return self.publish(self.core.ignore(f"no camera info on {self.spec.info} yet"), stamp)
+        frame = self.spec.camera_frame
         try:
-            T = self._lookup(self.spec.camera_frame, color.header.stamp)
-            T_ee = self._lookup(self.spec.ee_frame, color.header.stamp) if self.spec.ee_frame else None
+            T = self._lookup(frame, stamp)
+            frame = self.spec.ee_frame
+            T_ee = self._lookup(frame, stamp) if frame else None
         except self.ros.tf2_ros.TransformException as e:
-            return self.publish(self.core.ignore(f"TF: {type(e).__name__}: {e}"), color.header.stamp)
-        why = self.core.check_frame(stamp_ns, T)
+            why = f"TF {self.base} -> {frame.lstrip('/')}: {type(e).__name__}: {e}"
+            return self.publish(self.core.reject(why, stamp_to_ns(stamp)), stamp)
+        why = self.core.check_frame(stamp_to_ns(stamp), T)
         if why is not None:
-            return self.publish(self.core.ignore(why), color.header.stamp)
+            return self.publish(self.core.ignore(why), stamp)
         types = [self._type(t)._type.replace("/", "/msg/") for t in (self.spec.color, self.spec.depth,
                                                                      self.spec.masks or self.spec.color)]
-        try:
-            frame = frame_from_messages(color, depth, self.info, T, msgs[2] if self.spec.masks else None, T_ee,
-                                        *types, topics=(self.spec.color, self.spec.depth, self.spec.masks))
-        except Exception as e:          # a bad encoding or size: report, keep running
-            self.core.error = f"{type(e).__name__}: {e}"
-            return self.publish(Output("none", self.core.status()), color.header.stamp)
         self.publish_status(force=True, state="planning")
-        self.publish(self.core.handle_frame(frame), color.header.stamp)
+        self.publish(self.core.handle_messages(color, depth, self.info, T, msgs[2] if self.spec.masks else None, T_ee,
+                                               *types, topics=(self.spec.color, self.spec.depth, self.spec.masks)),
+                     stamp)
 
     def _lookup(self, frame: str, stamp):
         return _matrix(self.tf.lookup_transform(self.base, frame.lstrip("/"), stamp,
@@ -252,10 +260,9 @@ class PlannerNode:
         status = dict(status or self.core.status())
         if state:
             status["state"] = state
-        key, now = (status["state"], status["last_ignored"], status["error"]), self.rospy.get_time()
+        key = (status["state"], status["last_ignored"], status["error"], status["frames_rejected"])
+        now = self.rospy.get_time()
         if force or key != self._last_status[0] or now - self._last_status[1] >= 1.0:
-            if status["error"] and key != self._last_status[0]:
-                self.rospy.logwarn(f"atap planner: {status['error']}")
             self._last_status = (key, now)
             self.pub_status.publish(self.ros.String(json.dumps(status, allow_nan=False)))
 

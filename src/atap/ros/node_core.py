@@ -16,12 +16,17 @@ Frame policy (each frame is one synchronized colour + depth (+ labels) set):
 - with ``arrival_tolerance=(metres, degrees)``, after a next view only a frame whose camera pose is within
   that distance and angle of the requested view is used (the arm has arrived); ``None`` takes the first
   fresh frame;
-- a frame the session rejects (an :class:`atap.errors.AtapError`, or any other exception) is reported in the
-  status; before the session's first step succeeded the next frame starts it afresh.
+- a bad frame never stops the node: messages that do not decode (an unsupported encoding, a truncated
+  image, a camera info of another size), a frame without TF (``T_base_cam`` None), one that does not validate
+  (a depth image of another size than the colour one, NaN pose) or that the session rejects (an
+  :class:`atap.errors.AtapError`, or any other exception) is *rejected*: logged (``log``, once per distinct
+  reason), counted in ``frames_rejected`` and reported in the status ``error``; the session is left as it was
+  (before its first step succeeded, the next frame starts it afresh).
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -142,12 +147,14 @@ class PlannerNodeCore:
 
     config: the :class:`ATAPConfig` (default ``ATAPConfig()``; without ``masks`` its mask provider becomes
     "geometric", as for bag replay); robot: "perceived", "panda" or "none" (:func:`robot_for`), a fresh one per
-    session; masks: frames carry label images (a masks topic); clock: now in ns, on the camera stamps' clock.
+    session; masks: frames carry label images (a masks topic); clock: now in ns, on the camera stamps' clock;
+    log: called with the text of each rejected frame whose reason differs from the last one logged (default:
+    the ``atap.ros.node`` logger's warning).
     """
 
     def __init__(self, config: ATAPConfig | None = None, robot: str = "perceived", masks: bool = False,
                  arrival_tolerance: tuple[float, float] | None = (0.01, 2.0),
-                 clock: Callable[[], int] = time.time_ns):
+                 clock: Callable[[], int] = time.time_ns, log: Callable[[str], object] | None = None):
         config = config or ATAPConfig()
         self.config = config if masks else config.replace(mask_provider="geometric")
         self.robot_name, self.masks, self.arrival_tolerance, self.clock = robot, masks, arrival_tolerance, clock
@@ -164,8 +171,11 @@ class PlannerNodeCore:
         self.not_before_ns = 0
         self.frames_used = 0
         self.frames_ignored = 0
+        self.frames_rejected = 0
         self.last_ignored: str | None = None
         self.error: str | None = None
+        self.log = log or logging.getLogger("atap.ros.node").warning
+        self._last_logged: str | None = None
 
     # ------------------------------------------------------------------ control
     def set_instruction(self, instruction: str) -> dict:
@@ -175,7 +185,7 @@ class PlannerNodeCore:
         self.instruction = text or None
         self.state = "waiting_for_frame" if text else "idle"
         self.pending, self.decision, self.error, self.last_ignored = None, None, None, None
-        self.frames_used = self.frames_ignored = 0
+        self.frames_used = self.frames_ignored = self.frames_rejected = 0
         self.not_before_ns = int(self.clock())
         return self.status()
 
@@ -184,6 +194,7 @@ class PlannerNodeCore:
         (:meth:`Session.view_unreachable`)."""
         if self.session is None or self.pending is None:
             self.error = "view_unreachable: no pending next view"
+            self._log(self.error)
             return Output("none", self.status())
         return self._publish(self.session.view_unreachable(reason))
 
@@ -214,18 +225,70 @@ class PlannerNodeCore:
         self.last_ignored = why
         return Output("none", self.status())
 
+    def reject(self, why: str, stamp_ns: int | None = None) -> Output:
+        """Report a bad frame (see the module doc): the status ``error``, ``frames_rejected``, the log; the session
+        is left as it was. What to publish (nothing but the status)."""
+        self.frames_rejected += 1
+        self.error = why if stamp_ns is None else f"frame at {stamp_ns * 1e-9:.6f} s: {why}"
+        if why != self._last_logged:
+            self._last_logged = why
+            self._log(f"rejected {self.error}")
+        if self.session is None or not self.session.trace:
+            self._close()                              # the first step failed: the next frame starts afresh
+        if self.instruction is not None and self.state not in ("done", "failed"):
+            self.state = "waiting_for_view" if self.pending is not None else "waiting_for_frame"
+        return Output("none", self.status())
+
+    def _log(self, text: str) -> None:
+        try:
+            self.log(f"atap planner: {text}")
+        except Exception:            # a broken logger must not stop the node either
+            pass
+
+    def handle_messages(self, color, depth, info, T_base_cam, labels=None, T_base_ee=None, color_type=decode.IMAGE,
+                        depth_type=decode.IMAGE, labels_type=decode.IMAGE,
+                        topics=("color", "depth", "masks")) -> Output:
+        """:func:`frame_from_messages` then :meth:`handle_frame`; never raises on a bad message. T_base_cam: the
+        camera pose looked up in TF at the colour stamp, None when the lookup failed (the frame is rejected)."""
+        try:
+            stamp_ns = stamp_to_ns(color.header.stamp)
+        except Exception as e:
+            return self.reject(f"colour message without a header stamp ({type(e).__name__}: {e})")
+        why = self.check_frame(stamp_ns)
+        if why is not None:
+            return self.ignore(why)
+        if T_base_cam is None:
+            return self.reject(f"no TF for the camera at the colour stamp (topics {topics[0]}, {topics[1]})",
+                               stamp_ns)
+        try:
+            frame = frame_from_messages(color, depth, info, T_base_cam, labels, T_base_ee, color_type, depth_type,
+                                        labels_type, topics)
+        except Exception as e:       # UnsupportedEncodingError, a size mismatch, a malformed message
+            return self.reject(f"{type(e).__name__}: {e}", stamp_ns)
+        return self.handle_frame(frame)
+
     def handle_frame(self, frame: Frame) -> Output:
-        """Use or ignore one frame; what to publish."""
-        why = self.check_frame(frame.stamp_ns, frame.T_base_cam)
+        """Use, ignore or reject one frame (never raises on a bad one); what to publish."""
+        T = frame.T_base_cam
+        if T is None:
+            why = self.check_frame(frame.stamp_ns)
+            return self.ignore(why) if why is not None else self.reject("no TF for the camera", frame.stamp_ns)
+        try:
+            obs = frame.observation().validate()
+        except Exception as e:       # InvalidObservationError: sizes, NaN / non-rigid pose, no valid depth
+            why = self.check_frame(frame.stamp_ns)
+            return self.ignore(why) if why is not None else self.reject(f"{type(e).__name__}: {e}", frame.stamp_ns)
+        why = self.check_frame(frame.stamp_ns, obs.T_base_cam)
         if why is not None:
             return self.ignore(why)
         if self.masks:
             if frame.labels is None:
-                self.error = "this node reads a masks topic but the frame has no label image"
-                return Output("none", self.status())
+                return self.reject("this node reads a masks topic but the frame has no label image", frame.stamp_ns)
+            if np.shape(frame.labels) != obs.depth.shape:
+                return self.reject(f"label image is {np.shape(frame.labels)}, the frame {obs.depth.shape}",
+                                   frame.stamp_ns)
             self._labels[:] = [frame.labels]           # RecordedMasks reads label_images[i]: this frame's
             self._provider.i = 0
-        obs = frame.observation()
         self.state, self.error = "planning", None
         try:
             if self.session is None:
@@ -236,11 +299,7 @@ class PlannerNodeCore:
             else:
                 decision = self.session.step(obs)
         except Exception as e:       # AtapError (a bad frame, perception) or a bug: a live node keeps running
-            self.error = f"frame at {frame.stamp_ns * 1e-9:.6f} s: {type(e).__name__}: {e}"
-            if self.session is None or not self.session.trace:
-                self._close()                          # the first step failed: the next frame starts afresh
-            self.state = "waiting_for_view" if self.pending is not None else "waiting_for_frame"
-            return Output("none", self.status())
+            return self.reject(f"{type(e).__name__}: {e}", frame.stamp_ns)
         self.frames_used += 1
         return self._publish(decision)
 
@@ -259,11 +318,12 @@ class PlannerNodeCore:
 
     def status(self) -> dict:
         """JSON-able: state (idle | waiting_for_frame | planning | waiting_for_view | done | failed), the
-        instruction, frame counts, the latest decision's dict, the latest step's trace summary, the error and
-        why the last frame was ignored."""
+        instruction, frame counts (used, ignored, rejected), the latest decision's dict, the latest step's trace
+        summary, the error (why the last frame was rejected) and why the last frame was ignored."""
         s = self.session
         return jsonable({"state": self.state, "instruction": self.instruction, "step": None if s is None else s.t,
                 "frames_used": self.frames_used, "frames_ignored": self.frames_ignored,
+                "frames_rejected": self.frames_rejected,
                 "last_ignored": self.last_ignored, "error": self.error, "decision": self.decision,
                 "trace": trace_summary(s), "notes": [] if s is None else list(s.notes)[-10:]})
 

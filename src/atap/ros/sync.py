@@ -54,3 +54,22 @@ def approximate_sync(streams: Mapping[str, Sequence[int]], tolerance: int, pivot
             if max(stamps) - min(stamps) <= tolerance:
                 sets.append(s)
     return sets
+
+
+def closest_spread(streams: Mapping[str, Sequence[int]], pivot: str) -> tuple[int, dict[str, int]] | None:
+    """What the closest set would need, when :func:`approximate_sync` finds none: (the smallest spread over the
+    pivot's messages of its stamp and its nearest stamp in every other stream, {stream: the smallest offset of
+    a pivot stamp to its nearest stamp there}); None when a stream is empty."""
+    if any(len(s) == 0 for s in streams.values()):
+        return None
+    p = np.sort(np.asarray(streams[pivot], np.int64))
+    lo, hi = p.copy(), p.copy()
+    offsets = {}
+    for name, s in streams.items():
+        if name == pivot:
+            continue
+        s = np.sort(np.asarray(s, np.int64))
+        near = s[_nearest(p, s)]
+        offsets[name] = int(np.abs(near - p).min())
+        lo, hi = np.minimum(lo, near), np.maximum(hi, near)
+    return int((hi - lo).min()), offsets

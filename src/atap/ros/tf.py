@@ -99,6 +99,14 @@ class TFBuffer:
         """Every frame named in the buffer."""
         return set(self.edges) | {e.parent for e in self.edges.values()}
 
+    def describe_trees(self) -> str:
+        """The frames grouped by tree: "tree 'a': a, b, c; tree 'x': x, y" (roots first, then sorted)."""
+        trees: dict[str, list[str]] = {}
+        for f in sorted(self.frames):
+            trees.setdefault(self._to_root(f)[-1], []).append(f)
+        return "; ".join(f"tree {root!r}: {', '.join([root] + [f for f in fs if f != root])}"
+                         for root, fs in sorted(trees.items())) or "none"
+
     def _to_root(self, frame: str) -> list[str]:
         """[frame, parent, grandparent, ..., root]."""
         path = [frame]
@@ -120,7 +128,8 @@ class TFBuffer:
         common = next((f for f in up_s if f in set(up_t)), None)
         if common is None:
             raise TransformError(f"no transform from {source!r} to {target!r}: they are in separate TF trees "
-                                 f"(roots {up_s[-1]!r} and {up_t[-1]!r})")
+                                 f"(roots {up_s[-1]!r} and {up_t[-1]!r}; no /tf or /tf_static transform joins them); "
+                                 f"the bag's frames: {self.describe_trees()}")
         return up_s[:up_s.index(common) + 1], up_t[:up_t.index(common) + 1]
 
     def lookup(self, target: str, source: str, stamp_ns: int) -> np.ndarray:
