@@ -51,10 +51,12 @@ def cmd_scene_show(args: argparse.Namespace) -> int:
 
 
 def cmd_scene_stats(args: argparse.Namespace) -> int:
+    from atap.eval.bench import load_study_config
     from atap.eval.scene_report import occlusion_stats
 
+    config, sim = load_study_config(args.config, args.set)
     stats = occlusion_stats(args.task, args.seeds, objects_file=args.objects, progress=not args.quiet,
-                            scene_cache=args.scene_cache)
+                            scene_cache=args.scene_cache, planner=config.planner, sim=sim)
     print(stats.format())
     if args.json:
         with open(args.json, "w") as f:
@@ -206,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seeds", type=_seeds, default=_seeds("0-99"))
     s.add_argument("--objects", default=None)
     s.add_argument("--scene-cache", default=None, help="directory of accepted scene draws (as atap bench)")
+    s.add_argument("--config", default=None, help="YAML config, as atap bench (its world / scene / planner)")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override, as atap bench (e.g. --set scene.mode_weights='{mug: {bin: 1}}')")
     s.add_argument("--json", default=None, help="also write the stats as JSON here")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_scene_stats)

@@ -132,20 +132,25 @@ class OcclusionStats:
 
 
 def occlusion_stats(task: str, seeds: list[int], objects_file: str | None = None, progress: bool = True,
-                    scene_cache: str | None = None, planner=None) -> OcclusionStats:
-    """Sample each seed's scene of ``task`` and collect o_aff, v_aff (for ``planner``'s candidates; default
-    PlannerConfig), modes, attempts and timings (sampling only; with ``scene_cache``, cached draws)."""
+                    scene_cache: str | None = None, planner=None, sim=None) -> OcclusionStats:
+    """Sample each seed's scene of ``task`` in the world ``sim`` (SimConfig; defaults when None) and collect
+    o_aff, v_aff (for ``planner``'s candidates; default PlannerConfig), modes, attempts and timings
+    (sampling only; with ``scene_cache``, cached draws)."""
     import time
 
     from tqdm import tqdm
 
     from atap.eval.view_space import view_space_exposure
     from atap.sim.scenes import sample_scene
+    from atap.sim.sim_config import SimConfig
+
+    sim = SimConfig() if sim is None else sim
 
     stats = OcclusionStats(task, list(seeds), [], [])
     for seed in tqdm(seeds, desc=f"scenes {task}", disable=not progress):
         t0 = time.perf_counter()
-        world, scene = sample_scene(task, seed, objects_file=objects_file, cache_dir=scene_cache)
+        world, scene = sample_scene(task, seed, sim.world, sim.scene, objects_file, sim.execution,
+                                    cache_dir=scene_cache)
         stats.seconds.append(time.perf_counter() - t0)
         try:
             stats.v_aff.append(view_space_exposure(world, scene.target_id, planner).v_aff)

@@ -31,7 +31,7 @@ from atap.observation import Observation
 from atap.perception.frame_points import frame_points
 from atap.perception.rgbd_clustering import color_clusters
 from atap.perception.segmenter_config import GeometricSegmenterConfig
-from atap.perception.size_prior import size_plausibility
+from atap.perception.size_prior import cluster_extents, size_plausibility
 from atap.perception.types import SceneMasks, TaskSpec
 
 #: Image area (px, 360x240) in which the pixel counts of GeometricSegmenterConfig are given.
@@ -298,6 +298,15 @@ class GeometricSegmenter:
         return Segmentation(clusters, plane, table)
 
     def _score(self, cluster: Cluster, task: TaskSpec, plane: np.ndarray | None) -> float:
+        """The cluster's score; when the score's registered model leaves a pedestal under it (a rail of the
+        same colour, merged by clustering: :meth:`_pedestal`), the better of that and the score of the
+        cluster without the pedestal."""
+        score = self._score_points(cluster, task, plane)
+        model = self._fitted_model(cluster) if self.params.rescore_on_pedestal else None
+        top = self._pedestal(cluster, model) if model is not None else None
+        return score if top is None else max(score, self._score_points(top, task, plane))
+
+    def _score_points(self, cluster: Cluster, task: TaskSpec, plane: np.ndarray | None) -> float:
         support_z = None
         if plane is not None:  # plane height under the cluster centroid (plane is near-horizontal)
             c = cluster.centroid
@@ -356,22 +365,45 @@ class GeometricSegmenter:
         model_for = getattr(self.score_fn, "model_for", None)
         return model_for(target.points) if model_for is not None else None
 
-    def _off_model_base(self, target: Cluster, model: np.ndarray) -> Cluster:
-        """The target without what lies under the registered ``model`` (M, 3): points more than
-        ``base_margin`` below its lowest point, and points at its base (up to ``hint_radius`` above the
-        lowest point) farther than ``hint_radius`` from it. Those are the support the target rests on (a
-        stand or rail of the same colour, merged by clustering) or a neighbour's foot; parts seen above
-        the base (a handle the model misplaced) stay."""
+    def _under_model(self, target: Cluster, model: np.ndarray) -> np.ndarray:
+        """(N,) bool over ``target.points``: what lies under the registered ``model`` (M, 3): points more
+        than ``base_margin`` below its lowest point, and points at its base (up to ``hint_radius`` above the
+        lowest point) farther than ``hint_radius`` from it."""
         r, z, base = self.params.hint_radius, target.points[:, 2], model[:, 2].min()
         d, _ = cKDTree(model).query(target.points, distance_upper_bound=r)
-        drop = (z < base - self.params.base_margin) | ((z < base + r) & (d > r))
-        if not drop.any() or drop.all() or target.pixels is None:
-            return target
+        return (z < base - self.params.base_margin) | ((z < base + r) & (d > r))
+
+    @staticmethod
+    def _without(target: Cluster, drop: np.ndarray) -> Cluster:
+        """``target`` without its points where ``drop`` (N,) is True (needs ``target.pixels``)."""
         keep = ~drop
         mask = np.zeros_like(target.mask)
         mask[target.pixels[keep, 0], target.pixels[keep, 1]] = True
         pts = target.points[keep]
         return Cluster(mask=mask, points=pts, centroid=pts.mean(axis=0), pixels=target.pixels[keep])
+
+    def _off_model_base(self, target: Cluster, model: np.ndarray) -> Cluster:
+        """The target without what lies under the registered ``model`` (:meth:`_under_model`): the support
+        the target rests on (a stand or rail of the same colour, merged by clustering) or a neighbour's foot;
+        parts seen above the base (a handle the model misplaced) stay."""
+        drop = self._under_model(target, model)
+        if not drop.any() or drop.all() or target.pixels is None:
+            return target
+        return self._without(target, drop)
+
+    def _pedestal(self, cluster: Cluster, model: np.ndarray) -> Cluster | None:
+        """The cluster without what lies under ``model`` when that part is a pedestal: at least
+        ``pedestal_share`` of its points, and narrower than the rest in both horizontal extents (at most
+        ``pedestal_ratio`` of its length and of its width), so an object's own side or bottom, as wide as
+        the object, is never cut off. None otherwise."""
+        if cluster.pixels is None:
+            return None
+        drop = self._under_model(cluster, model)
+        if drop.all() or drop.mean() < self.params.pedestal_share:
+            return None
+        top = self._without(cluster, drop)
+        ratio = cluster_extents(cluster.points[drop])[:2] / np.maximum(cluster_extents(top.points)[:2], 1e-6)
+        return top if np.all(ratio <= self.params.pedestal_ratio) else None
 
     def _track(self, clusters: list[Cluster]) -> int | None:
         """Index of the cluster continuing the tracked target, or None (target not visible).

@@ -47,6 +47,14 @@ class GeometricSegmenterConfig(DictConfig):
     base_margin: float = 0.005
     """Target points more than this (m) below the registered model's lowest point are the support under it
     and leave the target mask (``GeometricSegmenter._off_model_base``)."""
+    rescore_on_pedestal: bool = True
+    """First frame: a cluster whose registered model leaves a pedestal under it (a rail merged with the
+    knife or scissors resting on it; ``GeometricSegmenter._pedestal``) is also scored without it, and keeps
+    the better score."""
+    pedestal_share: float = 0.05
+    """The part under the model is a pedestal only with at least this share of the cluster's points ..."""
+    pedestal_ratio: float = 0.6
+    """... and a length and a width of at most this share of the rest's (narrower than the object on it)."""
     merge_gap: float = 0.03
     """First frame: clusters within this distance (m) of the chosen target join it when their union scores
     higher (a target split by an occluder or a colour edge)."""

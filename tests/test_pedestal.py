@@ -1,0 +1,45 @@
+"""The first frame's scorer sees an object merged with the narrow pedestal it rests on (scissors on their
+rail) without the pedestal, and never cuts an object's own side or bottom off (issue 32's localisation)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from atap.perception.masks import Cluster, GeometricSegmenter
+
+
+def _grid(x, y, z, step=0.004) -> np.ndarray:
+    """Points (N, 3) on a regular grid over the box x × y × z ((lo, hi) each, m)."""
+    axes = [np.arange(lo, hi + 1e-9, step) if hi > lo else np.array([lo]) for lo, hi in (x, y, z)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def _cluster(*parts: np.ndarray) -> Cluster:
+    pts = np.concatenate(parts)
+    pix = np.stack([np.arange(len(pts)) // 200, np.arange(len(pts)) % 200], axis=1)
+    mask = np.zeros((pix[:, 0].max() + 1, 200), bool)
+    mask[pix[:, 0], pix[:, 1]] = True
+    return Cluster(mask=mask, points=pts, centroid=pts.mean(axis=0), pixels=pix)
+
+
+def test_a_narrow_rail_under_a_flat_object_is_a_pedestal():
+    top = _grid((0.0, 0.15), (0.0, 0.05), (0.05, 0.06))          # scissors-like, 15 x 5 cm, on a rail
+    rail = _grid((0.05, 0.09), (0.024, 0.028), (0.01, 0.048))    # 4 cm of a 4 mm rail seen below it
+    seg = GeometricSegmenter()
+    got = seg._pedestal(_cluster(top, rail), model=top)
+    assert got is not None and got.mask.sum() == len(got.points)
+    # the whole top stays; of the rail only its top millimetres (within base_margin of the model) stay
+    kept = {tuple(p) for p in np.round(got.points, 6)}
+    assert all(tuple(p) in kept for p in np.round(top, 6))
+    assert got.points[:, 2].min() >= 0.05 - seg.params.base_margin - 1e-9 and len(got.points) <= len(top) + 0.15 * len(rail)
+    assert GeometricSegmenter(rescore_on_pedestal=False).params.rescore_on_pedestal is False
+
+
+def test_an_objects_own_side_or_a_few_points_are_not_a_pedestal():
+    top = _grid((0.0, 0.075), (0.0, 0.03), (0.10, 0.11))         # a box's lid, with its side face below
+    side = _grid((0.0, 0.075), (0.0, 0.0), (0.02, 0.098))
+    seg = GeometricSegmenter()
+    assert seg._pedestal(_cluster(top, side), model=top) is None, "the side is as long as the lid"
+    stub = _grid((0.06, 0.064), (0.024, 0.026), (0.046, 0.048))  # under 5 % of the points
+    flat = _grid((0.0, 0.15), (0.0, 0.05), (0.05, 0.06))
+    assert seg._pedestal(_cluster(flat, stub), model=flat) is None
