@@ -13,7 +13,7 @@
 # Order: current first, then superseded, newest first; the index keeps this order.
 
 # --- current
-dev_pedestal: {purpose: "atap on the realistic default world after the first frame's pedestal rescoring (a2a5e63), dev seeds 0-29: paired with dev_fit's rows on the same scenes.", status: current, superseded_by: null}
+dev_pedestal: {purpose: "atap on the realistic default world after the first frame's pedestal rescoring (a2a5e63), dev seeds 0-59: paired with dev_fit's rows on the same 180 scenes.", status: current, superseded_by: null}
 localisation_pedestal: {purpose: "First-frame target localisation with the segmenter's pedestal rescoring (bench_localisation.py, dev 0-29), against localisation_fit's fit_600_4 on the same scenes; the printed outputs with their commands (README.md there).", status: current, superseded_by: null}
 view_space_world: {purpose: "v_aff (issue 33) of today's default world and of the opt-in bin layout on dev seeds 0-29 (atap scene stats outputs with their commands, README.md there): the world has no hard scenes yet.", status: current, superseded_by: null}
 speed_v2: {purpose: "The speed profile after the target scorer's fit bounds (benchmarks/bench_episode.py --from docs/results/speed_v2 prints it): atap at 3943b67 against 0af6d3b's code on dev seeds 0-2 of the default world, on an idle machine.", status: current, superseded_by: null}
