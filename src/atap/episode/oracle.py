@@ -23,31 +23,21 @@ import numpy as np
 
 from atap.episode.config import OracleConfig
 from atap.geometry.raycast import RayScene
-from atap.geometry.transforms import apply
 from atap.planning.baselines import BaselinePlanDecision, open_step, stop_at_budget_or_sample_views
 from atap.planning.config import PlannerConfig
 from atap.planning.nbv import motion_cost
 from atap.planning.policy import GraspAffordance, PlanContext, ViewPolicy
-from atap.sim.gt_visibility import visible_points
+from atap.sim.gt_visibility import full_scene, visible_points
 
 REASON_ORACLE_SEEN = "oracle_seen"
 REASON_NO_GAIN = "no_gain"
 SOURCE_ORACLE = "oracle-gt"
 
 
-def gt_scene(world) -> RayScene:
-    """RayScene of every object's GT mesh at its current pose (target, clutter, supports). ORACLE."""
-    scene = RayScene()
-    for b in world.object_ids:
-        mesh = world.model(b).mesh
-        scene.add_mesh(apply(world.object_pose(b), mesh.vertices), mesh.faces)
-    return scene
-
-
 def gt_visible_from(world, target_id: int, T_base_cams, scene: RayScene | None = None) -> np.ndarray:
     """(M, N) bool: GT affordance point n of the target visible from camera m (full scene). ORACLE."""
     pts = world.affordance_points_world(target_id)
-    scene = gt_scene(world) if scene is None else scene
+    scene = full_scene(world) if scene is None else scene
     K, shape = world.K, (world.cfg.height, world.cfg.width)
     T = np.asarray(T_base_cams, float).reshape(-1, 4, 4)
     return np.array([visible_points(pts, scene, Tm, K, shape) for Tm in T]).reshape(len(T), len(pts))
@@ -70,7 +60,7 @@ class OracleViewPlanner(ViewPolicy):
         t0 = time.perf_counter()
         dec = open_step(ctx, cfg, self.method_id)
         timings = dec.timings
-        scene = gt_scene(self.world)
+        scene = full_scene(self.world)
         gt = self.world.affordance_points_world(self.target_id)
         seen = gt_visible_from(self.world, self.target_id, [f.T_base_cam for f in frames], scene).any(axis=0)
         frac = float(seen.mean()) if len(gt) else 0.0

@@ -33,12 +33,12 @@ def save_scene_figure(world, scene, out: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from atap.sim.gt_visibility import _scene_of, visible_points
+    from atap.sim.gt_visibility import full_scene, visible_points
 
     obs = world.observe()
     aff = world.affordance_points_world(scene.target_id)
     pix, _, inside = project_to_pixels(aff, obs.K, obs.T_base_cam, obs.shape)
-    vis = visible_points(aff, _scene_of(world, world.object_ids), obs.T_base_cam, obs.K, obs.shape)
+    vis = visible_points(aff, full_scene(world), obs.T_base_cam, obs.K, obs.shape)
     views = [world.render(third_person_pose(world, scene.target_id, side)) for side in (-1.0, 1.0)]
     fig, ax = plt.subplots(2, 3, figsize=(15, 7.2))
     ax = ax.ravel()

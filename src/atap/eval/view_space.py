@@ -25,8 +25,7 @@ import numpy as np
 from atap.geometry.transforms import apply
 from atap.planning.candidates import view_candidates
 from atap.planning.config import PlannerConfig
-from atap.episode.oracle import gt_scene
-from atap.sim.gt_visibility import _affordance_scene, visible_points  # o_aff's V_ref scene
+from atap.sim.gt_visibility import affordance_scene, full_scene, visible_points
 
 EXPOSED_SHARE = 0.5  #: a view exposes the affordance when it sees this share of V_ref* (see module doc)
 VAFF_BINS = {"hard": (0.0, 0.15), "moderate": (0.15, 0.4), "easy": (0.4, 1.0 + 1e-9)}  #: v_aff bins
@@ -83,7 +82,7 @@ def view_space_exposure(world, target_id: int, cfg: PlannerConfig | None = None)
     reachable = np.array([r.ok for r in world.check_camera_poses(cands)], bool)
     pts = world.affordance_points_world(target_id)
     K, shape = world.K, (world.cfg.height, world.cfg.width)
-    alone, full = _affordance_scene(world, target_id), gt_scene(world)
+    alone, full = affordance_scene(world, target_id), full_scene(world)
     ref = max((int(visible_points(pts, alone, T, K, shape).sum()) for T in cands), default=0)
     visible = np.array([visible_points(pts, full, T, K, shape).sum() for T in cands], int)
     out = ViewSpaceExposure(visible=visible, reachable=reachable, ref_points=ref, v_aff=0.0)

@@ -18,15 +18,17 @@ OAFF_BINS = {"low": (0.0, 0.3), "moderate": (0.3, 0.6), "high": (0.6, 1.0 + 1e-9
 VIS_TOL = 0.003  #: a hit closer than this to the point (m) does not occlude it
 
 
-def _scene_of(world, bodies) -> RayScene:
+def full_scene(world) -> RayScene:
+    """RayScene of every object's GT mesh at its current pose (target, clutter, supports). GT."""
     scene = RayScene()
-    for b in bodies:
+    for b in world.object_ids:
         mesh = world.model(b).mesh
         scene.add_mesh(apply(world.object_pose(b), mesh.vertices), mesh.faces)
     return scene
 
 
-def _affordance_scene(world, target_id) -> RayScene:
+def affordance_scene(world, target_id: int) -> RayScene:
+    """RayScene of the target's GT affordance part alone, at its pose (o_aff's V_ref). GT."""
     scene = RayScene()
     mesh = world.model(target_id).affordance_mesh
     scene.add_mesh(apply(world.object_pose(target_id), mesh.vertices), mesh.faces)
@@ -52,10 +54,10 @@ def occlusion_o_aff(world, target_id: int, T_base_cam: np.ndarray) -> tuple[floa
     """
     pts = world.affordance_points_world(target_id)
     K, shape = world.K, (world.cfg.height, world.cfg.width)
-    ref = visible_points(pts, _affordance_scene(world, target_id), T_base_cam, K, shape)
+    ref = visible_points(pts, affordance_scene(world, target_id), T_base_cam, K, shape)
     full = ref.copy()
     if ref.any():
-        full[ref] = visible_points(pts[ref], _scene_of(world, world.object_ids), T_base_cam, K, shape)
+        full[ref] = visible_points(pts[ref], full_scene(world), T_base_cam, K, shape)
     v_ref, v_full = int(ref.sum()), int(full.sum())
     return (1.0 - v_full / v_ref if v_ref else 1.0), v_full, v_ref
 
@@ -71,7 +73,7 @@ def o_aff_bin(o_aff: float) -> str:
 def affordance_visibility(world, target_id: int, camera_poses: list[np.ndarray]) -> float:
     """Fraction of GT affordance points visible (full scene) in at least one of the camera poses."""
     pts = world.affordance_points_world(target_id)
-    scene = _scene_of(world, world.object_ids)
+    scene = full_scene(world)
     K, shape = world.K, (world.cfg.height, world.cfg.width)
     seen = np.zeros(len(pts), bool)
     for T in camera_poses:

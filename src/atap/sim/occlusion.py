@@ -30,9 +30,9 @@ def shadows(xy: np.ndarray, r: float, height: float, aff: np.ndarray, eye: np.nd
 def reference_visible(world: World, target_id: int) -> np.ndarray:
     """(M,) bool: GT affordance points seen by the initial camera with the affordance rendered alone
     (o_aff's V_ref set)."""
-    from atap.sim.gt_visibility import _affordance_scene, visible_points
+    from atap.sim.gt_visibility import affordance_scene, visible_points
 
-    return visible_points(world.affordance_points_world(target_id), _affordance_scene(world, target_id),
+    return visible_points(world.affordance_points_world(target_id), affordance_scene(world, target_id),
                           world.camera_pose(), world.K, (world.cfg.height, world.cfg.width))
 
 
