@@ -18,7 +18,7 @@ moderate 0.15–0.4, easy > 0.4.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -50,7 +50,11 @@ class ViewSpaceExposure:
     visible: np.ndarray
     reachable: np.ndarray
     ref_points: int
-    v_aff: float
+
+    @property
+    def v_aff(self) -> float:
+        n_ok = int(self.reachable.sum())
+        return float((self.exposing & self.reachable).sum() / n_ok) if n_ok else 0.0
 
     @property
     def bin(self) -> str:
@@ -85,6 +89,4 @@ def view_space_exposure(world, target_id: int, cfg: PlannerConfig | None = None)
     alone, full = affordance_scene(world, target_id), full_scene(world)
     ref = max((int(visible_points(pts, alone, T, K, shape).sum()) for T in cands), default=0)
     visible = np.array([visible_points(pts, full, T, K, shape).sum() for T in cands], int)
-    out = ViewSpaceExposure(visible=visible, reachable=reachable, ref_points=ref, v_aff=0.0)
-    n_ok = int(reachable.sum())
-    return replace(out, v_aff=float((out.exposing & reachable).sum() / n_ok)) if n_ok else out
+    return ViewSpaceExposure(visible=visible, reachable=reachable, ref_points=ref)
