@@ -1,7 +1,7 @@
 # The two commands of the README: `make demo` and `make test`. Both set up .venv when missing.
 PY := .venv/bin/python
 
-.PHONY: setup demo test test-slow docs
+.PHONY: setup demo test test-slow test-cache docs
 setup:
 	@bash scripts/setup.sh
 
@@ -10,6 +10,11 @@ demo: setup
 
 test: setup
 	$(PY) -m pytest -q -m "not slow" -n auto --dist loadfile   # pytest-xdist: one worker per core, a file per worker
+
+test-cache: setup   # redraw the fast suite's committed scenes (tests/data/scene_cache) after atap.sim / atap.geometry change
+	rm -rf tests/data/scene_cache
+	ATAP_TEST_SCENE_CACHE=write $(PY) -m pytest -q -m "not slow" -n auto --dist loadfile
+	rm -f tests/data/scene_cache/*.lock
 
 test-slow: setup
 	$(PY) -m pytest -q -m slow

@@ -78,6 +78,7 @@ def test_plan_validates_and_keys_include_config_hash():
     cached = plan_episodes(["knife-cut"], [0, 1], ["atap", "atap-no-active"], scene_cache="results/x/scene_cache")
     assert [s.key for s in cached] == [s.key for s in specs]          # a cached scene is the same scene
     assert cached[0].scene_cache == os.path.abspath("results/x/scene_cache") and specs[0].scene_cache is None
+    assert plan_episodes(["knife-cut"], [0], ["atap"], scene_cache="")[0].scene_cache == ""   # --no-scene-cache
 
 
 def test_world_configs_are_in_the_row_and_its_hash(tmp_path):

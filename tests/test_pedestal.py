@@ -35,11 +35,23 @@ def test_a_narrow_rail_under_a_flat_object_is_a_pedestal():
     assert GeometricSegmenter(rescore_on_pedestal=False).params.rescore_on_pedestal is False
 
 
+def test_a_long_rail_under_a_knifes_middle_is_a_pedestal():
+    knife = _grid((0.0, 0.20), (0.0, 0.024), (0.05, 0.062))       # a 20 x 2.4 cm knife on its rail
+    rail = _grid((0.02, 0.18), (0.007, 0.007), (0.01, 0.048))     # the rail's side face: 80 % of its length
+    seg = GeometricSegmenter()
+    got = seg._pedestal(_cluster(knife, rail), model=knife)
+    assert got is not None, "a rail under the knife's middle, 0.8 of its length, is its pedestal"
+    assert got.points[:, 2].min() >= 0.05 - seg.params.base_margin - 1e-9
+    assert GeometricSegmenter(pedestal_inset=0.1)._pedestal(_cluster(knife, rail), model=knife) is None
+
+
 def test_an_objects_own_side_or_a_few_points_are_not_a_pedestal():
     top = _grid((0.0, 0.075), (0.0, 0.03), (0.10, 0.11))         # a box's lid, with its side face below
     side = _grid((0.0, 0.075), (0.0, 0.0), (0.02, 0.098))
     seg = GeometricSegmenter()
     assert seg._pedestal(_cluster(top, side), model=top) is None, "the side is as long as the lid"
+    part = _grid((0.01, 0.065), (0.0, 0.0), (0.02, 0.098))      # the side partly hidden: shorter, still at the edge
+    assert seg._pedestal(_cluster(top, part), model=top) is None, "the side face lies under the lid's outline"
     stub = _grid((0.06, 0.064), (0.024, 0.026), (0.046, 0.048))  # under 5 % of the points
     flat = _grid((0.0, 0.15), (0.0, 0.05), (0.05, 0.06))
     assert seg._pedestal(_cluster(flat, stub), model=flat) is None

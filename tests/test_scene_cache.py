@@ -85,7 +85,7 @@ def _state(world, scene) -> tuple:
 
 def test_cached_scene_is_the_scene_drawn_without_a_cache(tmp_path):
     states = []
-    for cache in (None, tmp_path, tmp_path):                 # no cache, miss, hit
+    for cache in ("", tmp_path, tmp_path):                   # no cache, miss, hit
         world, scene = sample_scene("knife-cut", 1, cache_dir=cache)
         try:
             states.append(_state(world, scene))
@@ -103,3 +103,46 @@ def test_cached_scene_is_the_scene_drawn_without_a_cache(tmp_path):
     finally:
         world.close()
     assert SceneCache(tmp_path).load("knife-cut", 1, d["key"]) is not None
+
+
+def test_the_environment_names_the_default_cache(tmp_path, monkeypatch):
+    import atap.sim.scenes as scenes
+    from atap.sim.scene_cache import CACHE_ENV, default_cache_dir
+
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    assert default_cache_dir() == str(tmp_path)
+    world, scene = sample_scene("knife-cut", 1)                 # a miss: drawn into $ATAP_SCENE_CACHE
+    world.close()
+    assert len(list(tmp_path.glob("knife-cut-1-*.json"))) == 1
+
+    def no_draw(*a, **k):
+        raise AssertionError("a cached scene was drawn again")
+    monkeypatch.setattr(scenes, "_accepted_draw", no_draw)
+    world, again = sample_scene("knife-cut", 1)                 # a hit: not drawn
+    world.close()
+    assert again.attempt == scene.attempt
+    try:
+        sample_scene("knife-cut", 1, cache_dir="")              # "": no cache, whatever the environment says
+    except AssertionError as exc:
+        assert "drawn again" in str(exc)
+    else:
+        raise AssertionError('cache_dir="" read the cache')
+
+
+def test_the_committed_test_scene_cache_is_current():
+    """tests/data/scene_cache (the fast suite's scenes, tests/conftest.py) was written by today's sampler."""
+    from pathlib import Path
+
+    import os
+
+    import pytest
+
+    from atap.sim.scene_cache import sampler_code_hash
+
+    if os.environ.get("ATAP_TEST_SCENE_CACHE") == "write":
+        pytest.skip("this session (make test-cache) is writing the cache")
+    entries = sorted((Path(__file__).parent / "data" / "scene_cache").glob("*.json"))
+    assert entries, "tests/data/scene_cache is empty: run `make test-cache`"
+    stale = [e.name for e in entries if json.loads(e.read_text()).get("code") != sampler_code_hash()]
+    assert not stale, (f"{len(stale)} of {len(entries)} test scenes were drawn by another sampler (atap.sim / "
+                       f"atap.geometry changed), so the suite draws them again: run `make test-cache`")

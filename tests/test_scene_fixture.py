@@ -16,7 +16,7 @@ FAST = [r for r in FIXTURE if r["seed"] in (0, 1)]
 
 
 def _check(rec: dict) -> None:
-    world, scene = sample_scene(rec["task"], rec["seed"])
+    world, scene = sample_scene(rec["task"], rec["seed"], cache_dir="")      # the sampler itself, no cache
     try:
         assert (scene.attempt, scene.mode) == (rec["attempt"], rec["mode"]), rec
         assert scene.o_aff == pytest.approx(rec["o_aff"], abs=1e-3), rec

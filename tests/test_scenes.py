@@ -30,7 +30,7 @@ def _poses(world):
 @pytest.fixture(scope="module")
 def scenes():
     """task -> (world, scene), built once; closed at the end."""
-    out = {task: sample_scene(task, seed) for task, seed in TASK_SEEDS.items()}
+    out = {task: sample_scene(task, seed, cache_dir="") for task, seed in TASK_SEEDS.items()}   # drawn, not cached
     yield out
     for world, _ in out.values():
         world.close()
@@ -39,8 +39,8 @@ def scenes():
 # ---------------------------------------------------------------------- determinism
 def test_same_seed_same_scene_different_seed_different_scene(scenes):
     world_a, scene_a = scenes["mug-pour"]
-    world_b, scene_b = sample_scene("mug-pour", TASK_SEEDS["mug-pour"])
-    world_c, scene_c = sample_scene("mug-pour", TASK_SEEDS["mug-pour"] + 1)
+    world_b, scene_b = sample_scene("mug-pour", TASK_SEEDS["mug-pour"], cache_dir="")
+    world_c, scene_c = sample_scene("mug-pour", TASK_SEEDS["mug-pour"] + 1, cache_dir="")
     try:
         assert scene_a.attempt == scene_b.attempt and scene_a.mode == scene_b.mode
         names = [[w.model(b).name for b in w.object_ids] for w in (world_a, world_b)]

@@ -13,6 +13,7 @@
 # Order: current first, then superseded, newest first; the index keeps this order.
 
 # --- current
+dev_rail_0_99: {purpose: "Issue 32's targets on its own seeds (dev 0-99): atap on the realistic default world after the long-rail pedestal (c4a32ce), gt-grasp and the idealized world; its time ratio is not controlled (README.md there).", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.sensor=l515]"}
 dev_pedestal: {purpose: "atap on the realistic default world after the first frame's pedestal rescoring (a2a5e63), dev seeds 0-59: paired with dev_fit's rows on the same 180 scenes.", status: current, superseded_by: null}
 localisation_pedestal: {purpose: "First-frame target localisation with the segmenter's pedestal rescoring (bench_localisation.py, dev 0-29), against localisation_fit's fit_600_4 on the same scenes; the printed outputs with their commands (README.md there).", status: current, superseded_by: null}
 view_space_world: {purpose: "v_aff (issue 33) of today's default world and of the opt-in bin layout on dev seeds 0-29 (atap scene stats outputs with their commands, README.md there): the world has no hard scenes yet.", status: current, superseded_by: null}

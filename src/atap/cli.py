@@ -140,6 +140,7 @@ def parse_budgets(text: str) -> list[int]:
 def cmd_bench(args: argparse.Namespace) -> int:
     from atap.episode.methods import METHODS
     from atap.eval.bench import load_study_config, plan_episodes, run_bench
+    from atap.sim.scene_cache import default_cache_dir
 
     if args.split and args.seeds is not None:
         raise ConfigError(f"give --split {args.split} or --seeds, not both")
@@ -156,8 +157,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         cfg = config if T is None else replace(config, planner=replace(config.planner, T=T))
         specs += plan_episodes(args.tasks, seeds, methods, cfg, objects_file=args.objects,
                                with_trace=args.artifacts, rrd_dir=args.rrd_dir, sim=sim,
-                               scene_cache=None if args.no_scene_cache else (args.scene_cache or
-                                                                             os.path.join(args.out, "scene_cache")))
+                               scene_cache="" if args.no_scene_cache else (
+                                   args.scene_cache or default_cache_dir() or os.path.join(args.out, "scene_cache")))
     summary = run_bench(specs, args.out, executor=args.executor, workers=args.workers, ray_address=args.ray_address,
                         retries=args.retries, artifacts=args.artifacts, retry_errors=args.retry_errors,
                         progress=not args.quiet,
@@ -271,8 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--rrd-dir", default=None, metavar="DIR",
                    help="also write one rerun recording per episode into DIR (needs atap[viewer]; off by default)")
     s.add_argument("--scene-cache", default=None, metavar="DIR",
-                   help="where the methods of a (task, seed) share its drawn scene (default: OUT/scene_cache; "
-                        "rows are the same without it)")
+                   help="where the methods of a (task, seed) share its drawn scene (default: $ATAP_SCENE_CACHE, else "
+                        "OUT/scene_cache; rows are the same without it)")
     s.add_argument("--no-scene-cache", action="store_true", help="draw every episode's scene afresh")
     s.add_argument("--retries", type=int, default=1, help="re-runs of a failed or lost episode (default 1)")
     s.add_argument("--retry-errors", action="store_true", help="re-run episodes whose stored row is an error")

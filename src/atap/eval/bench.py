@@ -58,8 +58,8 @@ class EpisodeSpec:
     rrd_dir: str | None = None
     """Absolute directory for a rerun recording of the episode (--rrd-dir); not part of the key."""
     scene_cache: str | None = None
-    """Absolute :class:`~atap.sim.scene_cache.SceneCache` directory (None: none); not part of the key
-    (a cached scene is the scene drawn without one)."""
+    """Absolute :class:`~atap.sim.scene_cache.SceneCache` directory (None: ``$ATAP_SCENE_CACHE`` if set;
+    ``""``: none); not part of the key (a cached scene is the scene drawn without one)."""
 
     @property
     def key(self) -> str:
@@ -129,7 +129,7 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
     objects = os.path.abspath(objects_file) if objects_file else None
     sha = _file_sha(objects) if objects else None
     rrd_dir = os.path.abspath(rrd_dir) if rrd_dir else None
-    scene_cache = os.path.abspath(scene_cache) if scene_cache else None
+    scene_cache = os.path.abspath(scene_cache) if scene_cache else scene_cache    # "": no cache at all
     effective = {m: effective_config(m, config) for m in methods}
     for cfg in {c.hash(): c for c in effective.values()}.values():
         check_setup(cfg)            # a bad generator / provider id or a missing extra fails here, not per episode

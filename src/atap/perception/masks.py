@@ -31,7 +31,7 @@ from atap.observation import Observation
 from atap.perception.frame_points import frame_points
 from atap.perception.rgbd_clustering import color_clusters
 from atap.perception.segmenter_config import GeometricSegmenterConfig
-from atap.perception.size_prior import cluster_extents, size_plausibility
+from atap.perception.size_prior import cluster_extents, footprint_axes, size_plausibility
 from atap.perception.types import SceneMasks, TaskSpec
 
 #: Image area (px, 360x240) in which the pixel counts of GeometricSegmenterConfig are given.
@@ -393,9 +393,11 @@ class GeometricSegmenter:
 
     def _pedestal(self, cluster: Cluster, model: np.ndarray) -> Cluster | None:
         """The cluster without what lies under ``model`` when that part is a pedestal: at least
-        ``pedestal_share`` of its points, and narrower than the rest in both horizontal extents (at most
-        ``pedestal_ratio`` of its length and of its width), so an object's own side or bottom, as wide as
-        the object, is never cut off. None otherwise."""
+        ``pedestal_share`` of its points, and either narrower than the rest in both horizontal extents (at
+        most ``pedestal_ratio`` of its length and of its width), or a long support under the rest's middle:
+        at most ``pedestal_ratio`` of its width, no longer than it, and centred across it within the inner
+        ``pedestal_inset`` of its width (a rail along a knife). An object's own side or bottom is as long and
+        as wide as the object or lies under its outline, and is never cut off. None otherwise."""
         if cluster.pixels is None:
             return None
         drop = self._under_model(cluster, model)
@@ -403,7 +405,18 @@ class GeometricSegmenter:
             return None
         top = self._without(cluster, drop)
         ratio = cluster_extents(cluster.points[drop])[:2] / np.maximum(cluster_extents(top.points)[:2], 1e-6)
-        return top if np.all(ratio <= self.params.pedestal_ratio) else None
+        if np.all(ratio <= self.params.pedestal_ratio):
+            return top
+        axes = footprint_axes(top.points)
+        uv_top = top.points[:, :2] @ axes                  # (M, 2) along the rest's length, width
+        uv_drop = cluster.points[drop, :2] @ axes
+        lo, hi = uv_top.min(axis=0), uv_top.max(axis=0)
+        half = np.maximum((hi - lo) / 2, 1e-6)
+        offset = abs(float(np.median(uv_drop[:, 1])) - (lo[1] + hi[1]) / 2) / half[1]
+        spans = uv_drop.max(axis=0) - uv_drop.min(axis=0)
+        long_rail = (spans[1] <= self.params.pedestal_ratio * 2 * half[1] and spans[0] <= 2 * half[0]
+                     and offset <= self.params.pedestal_inset)
+        return top if long_rail else None
 
     def _track(self, clusters: list[Cluster]) -> int | None:
         """Index of the cluster continuing the tracked target, or None (target not visible).

@@ -54,7 +54,11 @@ class GeometricSegmenterConfig(DictConfig):
     pedestal_share: float = 0.05
     """The part under the model is a pedestal only with at least this share of the cluster's points ..."""
     pedestal_ratio: float = 0.6
-    """... and a length and a width of at most this share of the rest's (narrower than the object on it)."""
+    """... and a length and a width of at most this share of the rest's (narrower than the object on it), or
+    a width of at most this share and a centre within ``pedestal_inset`` of the rest's middle (a long rail)."""
+    pedestal_inset: float = 0.75
+    """A long pedestal's centre lies within this share of the rest's half width from its middle line: under
+    the object's inner three quarters, where a rail is and an object's own side face (at its outline) is not."""
     merge_gap: float = 0.03
     """First frame: clusters within this distance (m) of the chosen target join it when their union scores
     higher (a target split by an occluder or a colour edge)."""
@@ -73,7 +77,8 @@ class GeometricSegmenterConfig(DictConfig):
 
     def __post_init__(self) -> None:
         for name in ("voxel_size", "plane_distance", "table_margin", "cluster_eps", "max_height", "hint_radius",
-                     "hint_share", "merge_gap", "base_margin"):
+                     "hint_share", "merge_gap", "base_margin", "pedestal_share", "pedestal_ratio",
+                     "pedestal_inset"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"GeometricSegmenterConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("max_merges", "merge_seeds"):

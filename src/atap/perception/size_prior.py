@@ -22,6 +22,14 @@ SIZE_PRIORS: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[flo
 }
 
 
+def footprint_axes(points_base: np.ndarray) -> np.ndarray:
+    """(2, 2) principal axes of the xy projection of points (N, 3) as columns, major axis first."""
+    xy = np.asarray(points_base, float).reshape(-1, 3)[:, :2]
+    xy = xy - xy.mean(axis=0)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    return vecs[:, ::-1]
+
+
 def cluster_extents(points_base: np.ndarray, support_z: float | None = None) -> np.ndarray:
     """(3,) [length, width, height] of a cluster (N, 3) in the base frame (z up).
 
@@ -33,9 +41,7 @@ def cluster_extents(points_base: np.ndarray, support_z: float | None = None) -> 
     p = np.asarray(points_base, float).reshape(-1, 3)
     if len(p) == 0:
         return np.zeros(3)
-    xy = p[:, :2] - p[:, :2].mean(axis=0)
-    _, vecs = np.linalg.eigh(xy.T @ xy)
-    proj = xy @ vecs
+    proj = p[:, :2] @ footprint_axes(p)
     ext = np.sort(proj.max(axis=0) - proj.min(axis=0))[::-1]
     lo, hi = np.percentile(p[:, 2], [2.0, 98.0])
     h = hi - (lo if support_z is None else max(lo, support_z))

@@ -31,6 +31,7 @@ import numpy as np
 from atap.sim.gt_antipodal import GTGrasp
 
 _PACKAGE = Path(__file__).resolve().parents[1]
+CACHE_ENV = "ATAP_SCENE_CACHE"  #: a directory every draw shares when its caller names none (see default_cache_dir)
 _SOURCES = ("sim", "geometry", "robot.py", "observation.py", "config_io.py", "errors.py")
 
 
@@ -48,6 +49,14 @@ def sampler_code_hash() -> str:
             h.update(str(f.relative_to(_PACKAGE)).encode())
             h.update(f.read_bytes())
     return h.hexdigest()
+
+
+def default_cache_dir() -> str | None:
+    """The shared cache directory of draws whose caller names none: ``$ATAP_SCENE_CACHE``, or None (no cache).
+
+    Set it once (a cluster's shared disk, the test suite's cache) and the demo, the benchmark, ``atap scene
+    stats`` and ``sample_scene`` all reuse accepted draws; rows are the same with or without it."""
+    return os.environ.get(CACHE_ENV) or None
 
 
 def scene_key(task: str, seed: int, configs: dict, objects_file: str | None) -> str:
@@ -100,7 +109,7 @@ class SceneCache:
                                            "contacts": np.asarray(gt_grasp.contacts).tolist(),
                                            "quality": float(gt_grasp.quality)}
         d = {"key": key, "task": task, "seed": int(seed), "attempt": int(attempt), "rejected": dict(rejected),
-             "gt_grasp": g}
+             "gt_grasp": g, "code": sampler_code_hash()}
         self.root.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=self.root, suffix=".tmp")
         with os.fdopen(fd, "w") as f:

@@ -63,7 +63,7 @@ from atap.sim.gt_visibility import occlusion_o_aff
 from atap.sim.model import ObjectModel
 from atap.sim.objects import make_clutter, make_target
 from atap.sim.occlusion import hidden_by, ray_xy_at, reference_visible, shadows
-from atap.sim.scene_cache import SceneCache, scene_key
+from atap.sim.scene_cache import SceneCache, default_cache_dir, scene_key
 from atap.sim.scene_types import TASKS, Scene, SceneConfig, TaskDef
 from atap.sim.walls import place_bin
 from atap.sim.world import World, WorldConfig
@@ -440,7 +440,8 @@ def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, sce
     objects_file: YAML user-object spec; its objects of the task's category become the targets,
     the others join the clutter. world_cfg.seed None (the default) takes ``seed``; exec_cfg: the grasp
     execution the solvability check plans for (GraspExecConfig defaults when None); cache_dir: a
-    :class:`~atap.sim.scene_cache.SceneCache` directory (None: no cache; the result is the same).
+    :class:`~atap.sim.scene_cache.SceneCache` directory (None: ``$ATAP_SCENE_CACHE`` when set, else no
+    cache; ``""``: no cache; the result is the same).
     The accepted draw is built afresh after its check, so its physics carries no trial history.
     Returns the world (camera at the initial top-down view) and the Scene; the caller owns the world
     (close it). Raises ConfigError for an unknown task and RuntimeError when no valid scene is found
@@ -459,6 +460,8 @@ def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, sce
 
         user_objects = load_user_objects(objects_file)
     mode = _draw_mode(TASKS[task], seed, cfg)
+    if cache_dir is None:
+        cache_dir = default_cache_dir()
     if cache_dir:
         cache = SceneCache(cache_dir)
         key = scene_key(task, seed, {"world": scene_world_dict(world_cfg), "scene": cfg.to_dict(),
