@@ -3,11 +3,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON="${PYTHON:-python3}"
+# apt waits up to 10 min for a dpkg lock held by another apt (an unattended upgrade, a parallel setup)
+APT=(apt-get -o DPkg::Lock::Timeout=600)
 
 if ! ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0"; then
   if [ "$(id -u)" = "0" ]; then
     echo "[setup] installing libusb-1.0-0 (needed by Open3D)"
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null
+    "${APT[@]}" update -qq && DEBIAN_FRONTEND=noninteractive "${APT[@]}" install -y -qq libusb-1.0-0 >/dev/null
   else
     echo "[setup] Open3D needs the system library libusb-1.0-0. Run:" >&2
     echo "    sudo apt-get update && sudo apt-get install -y libusb-1.0-0" >&2
@@ -48,7 +50,7 @@ python3-tf2-ros python3-tf2-msgs python3-message-filters python3-netifaces"
 if [ "${ATAP_EXTRAS:-0}" = "1" ] && ! dpkg -s $ROS_APT >/dev/null 2>&1; then
   if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
     echo "[setup] installing the ROS 1 packages for atap ros-node (apt: $ROS_APT)"
-    if ! { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+    if ! { "${APT[@]}" update -qq && DEBIAN_FRONTEND=noninteractive "${APT[@]}" install -y -qq --no-install-recommends \
            $ROS_APT >/dev/null; }; then
       echo "[setup] warning: could not install the ROS 1 packages; atap ros-node and its tests are unavailable" >&2
     fi
