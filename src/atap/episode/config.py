@@ -9,6 +9,7 @@ from atap.config_io import DictConfig, apply_overrides, dict_hash, read_yaml_map
 from atap.errors import ConfigError
 from atap.grasping.config import AntipodalConfig, RankingConfig, SingleViewConfig
 from atap.perception.config import PerceptionConfig
+from atap.perception.segmenter_config import GeometricSegmenterConfig
 from atap.planning.baselines import GroundingConfig
 from atap.planning.config import PlannerConfig
 from atap.planning.recon import ReconConfig
@@ -52,6 +53,9 @@ class ATAPConfig(DictConfig):
     """Mask provider id: "geometric" (perception only: support plane, RGB-D segments, target chosen by the
     category's shape-prior fit; the benchmark default, as on a real robot) or "sim" (the simulator's
     segmentation: perfect masks, an ablation)."""
+    segmenter: GeometricSegmenterConfig = field(default_factory=GeometricSegmenterConfig)
+    """The ``geometric`` mask provider: support plane, colour-conditioned clustering, target choice and
+    tracking (e.g. ``--set segmenter.max_chroma=0.04``); unused with ``mask_provider=sim``."""
     grasp_generator: str = "single-view"
     """Grasp generator id: "single-view" (configured by ``single_view``), "antipodal" (by ``antipodal``)
     or "contact-graspnet" (extra ``cgn``, by ``grasp_generator_options``)."""

@@ -79,7 +79,7 @@ def check_setup(config: ATAPConfig) -> None:
     once, without a world: a bad id or a missing extra raises ConfigError / MissingDependencyError
     here, before a benchmark runs any episode with it."""
     make_task_parser(config.task_parser)
-    make_mask_provider(config.mask_provider, config.perception)
+    make_mask_provider(config.mask_provider, config.perception, config.segmenter)
     PerceptionPipeline(config.perception)
     grasp_generator_for(config)
 
@@ -127,7 +127,7 @@ class Session:
         self.robot = robot
         self.rng = np.random.default_rng(config.seed)
         self.masks = mask_provider if mask_provider is not None else \
-            make_mask_provider(config.mask_provider, config.perception)
+            make_mask_provider(config.mask_provider, config.perception, config.segmenter)
         self.masks.reset()
         self.perception = PerceptionPipeline(config.perception)
         self.view_policy = view_policy if view_policy is not None else ViewPlanner(config.planner)

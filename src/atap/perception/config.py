@@ -195,11 +195,21 @@ class RegistrationConfig(DictConfig):
     scale_max: float = 1.15
     """Upper bound of α."""
 
-    ghost_support_radius: float = 0.01
-    """A completed point has 3D support when an observed point lies within this (m)."""
+    ghost_support_radius: float = 0.005
+    """A completed point has 3D support when an observed point lies within this (m); at least
+    ``ghost_sigma_k`` σ of the measured depth noise. 5 mm: below the 10–15 mm by which a knife's handle
+    stands above its blade, so a handle imagined on the blade is refuted by the blade it hides."""
 
-    ghost_depth_margin: float = 0.01
-    """Free-space conflict: the point projects onto valid depth D in some frame with z < D − margin."""
+    ghost_depth_margin: float = 0.005
+    """Free-space conflict: the point projects onto valid depth D in some frame with z < D − margin (m);
+    at least ``ghost_sigma_k`` σ of the measured depth noise."""
+
+    ghost_sigma_k: float = 2.0
+    """The ghost test's margins are at least this many σ of the frames' depth noise, measured on the table
+    (:func:`atap.perception.depth_noise.frames_depth_sigma`): a noisier sensor widens them. 2: the free-space
+    test compares with the window's nearest depth, so noise alone rarely makes a surface point look
+    seen-through; what the margin must absorb is the registered surface's error, which grows with the
+    observed points' scatter (σ) and the prior's shape error (the 5 mm floors)."""
 
     ghost_window: int = 3
     """Odd pixel window: D is the MIN depth over this window (NaN counts as unknown), so points
@@ -246,6 +256,7 @@ class RegistrationConfig(DictConfig):
         _check_range(c, self, "scale_max", 1.0, 10.0)
         _check_range(c, self, "ghost_support_radius", 0.0, 0.2, lo_open=True)
         _check_range(c, self, "ghost_depth_margin", 0.0, 0.5)
+        _check_range(c, self, "ghost_sigma_k", 0.0, 20.0)
         _check_range(c, self, "ghost_window", 1, 15, integer=True)
         _need(c, self.ghost_window % 2 == 1, f"ghost_window must be odd, got {self.ghost_window}")
         _check_range(c, self, "merge_tol", 0.0, 1.0)

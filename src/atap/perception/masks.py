@@ -478,17 +478,18 @@ MASK_PROVIDERS: dict[str, type] = {SimSegmentationMasks.id: SimSegmentationMasks
                                    GeometricSegmenter.id: GeometricSegmenter}
 
 
-def make_mask_provider(kind: str, perception=None, **kw) -> MaskProvider:
+def make_mask_provider(kind: str, perception=None, segmenter: GeometricSegmenterConfig | None = None,
+                       **kw) -> MaskProvider:
     """Build a mask provider by registry id (``"sim"`` or ``"geometric"``) with its keyword arguments.
 
-    "geometric" chooses the target by the category shape prior's registration fit
-    (:class:`~atap.perception.target_score.ShapePriorFitScore`, with the session's ``perception``
-    PerceptionConfig: its shape prior and registration settings) unless ``score="size"`` or a
-    ``score_fn`` is given.
-    """
+    "geometric": configured by ``segmenter`` (``ATAPConfig.segmenter``; keyword overrides of its fields apply),
+    the target chosen by the category shape prior's fit (:class:`~atap.perception.target_score.ShapePriorFitScore`
+    with the ``perception`` PerceptionConfig) unless ``score="size"`` or a ``score_fn`` is given."""
     cls = MASK_PROVIDERS.get(kind)
     if cls is None:
         raise ConfigError(f"unknown mask provider {kind!r}; choose one of {sorted(MASK_PROVIDERS)}")
+    if kind == "geometric" and segmenter is not None:
+        kw["config"] = segmenter
     if kind == "geometric" and kw.pop("score", "shape-prior") == "shape-prior" and "score_fn" not in kw:
         from atap.perception.target_score import ShapePriorFitScore
 

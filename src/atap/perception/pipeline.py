@@ -29,6 +29,7 @@ from atap.observation import Observation
 from atap.perception.affordance import AffordancePredictor, affordance_mask, make_affordance_predictor
 from atap.perception.cloud import OccluderMap, TargetCloud, _check_mask
 from atap.perception.config import PerceptionConfig
+from atap.perception.depth_noise import frames_depth_sigma
 from atap.perception.depth_filter import filter_depth, veil_pixels
 from atap.perception.registration import MultiHypothesisRegistration, RegistrationResult
 from atap.perception.shape_prior import ShapePrior, make_shape_prior
@@ -201,7 +202,8 @@ class PerceptionPipeline:
                 notes.append(f"completion {i}: no point has affordance score >= γ = {gamma}")
 
         t = time.perf_counter()
-        res = self._stage("registration", lambda: self.registration.register(comps, masks, P, self.frames))
+        sigma = frames_depth_sigma(self.frames, self.config.cloud.table_height)   # the sensor's noise, measured
+        res = self._stage("registration", lambda: self.registration.register(comps, masks, P, self.frames, sigma))
         timings["registration"] = time.perf_counter() - t
         timings["total"] = sum(timings[k] for k in ("cloud", "completion", "affordance", "registration"))
         notes += res.notes

@@ -26,7 +26,9 @@ Definitions (τ = ``inlier_dist``):
 * ghost point – a completed point with neither 3D support (no observed point within
   ``ghost_support_radius``) nor consistency with observed free space (in some acquired frame it
   projects onto valid measured depth D with z < D − ``ghost_depth_margin``: the camera saw
-  through it; or it lies below the known support plane, which is solid).
+  through it; or it lies below the known support plane, which is solid). Both margins are at least
+  ``ghost_sigma_k`` σ of the depth noise measured on the frames' support plane (:class:`ObservedScene`),
+  so they follow the sensor (5 mm up to σ = 2.5 mm; the L515 at 0.5 m has σ ≈ 1.3 mm).
 """
 
 from __future__ import annotations
@@ -93,22 +95,31 @@ def hypothesis_entropy(w) -> np.ndarray | float:
 
 @dataclass
 class ObservedScene:
-    """What registration compares against: observed points (N, 3) + their KD-tree + free space."""
+    """What registration compares against: observed points (N, 3) + their KD-tree + free space, and the
+    ghost test's margins (m): ``support_radius`` and ``depth_margin`` are the config's, raised to
+    ``ghost_sigma_k`` × ``depth_sigma``, the frames' depth noise σ (m; the pipeline measures it on the
+    table: :func:`~atap.perception.depth_noise.frames_depth_sigma`; 0 when unknown)."""
 
     points: np.ndarray
     tree: cKDTree
     free_space: FreeSpace
     support_height: float | None = None
+    support_radius: float = 0.01
+    depth_margin: float = 0.01
+    depth_sigma: float = 0.0
 
     @classmethod
     def build(cls, points: np.ndarray, frames: Sequence[Observation], config: RegistrationConfig,
-              support_height: float | None = None, max_points: int | None = None) -> "ObservedScene":
+              support_height: float | None = None, max_points: int | None = None,
+              depth_sigma: float = 0.0) -> "ObservedScene":
         p = np.asarray(points, float).reshape(-1, 3)
         n = max_points or config.max_obs_points
         if len(p) > n:
             idx = np.sort(np.random.default_rng(config.seed).choice(len(p), n, replace=False))
             p = p[idx]
-        return cls(p, cKDTree(p), FreeSpace(frames, window=config.ghost_window), support_height)
+        floor = config.ghost_sigma_k * float(depth_sigma)
+        return cls(p, cKDTree(p), FreeSpace(frames, window=config.ghost_window), support_height,
+                   max(config.ghost_support_radius, floor), max(config.ghost_depth_margin, floor), float(depth_sigma))
 
 
 def ghost_points(points: np.ndarray, scene: ObservedScene, support_radius: float, margin: float) -> np.ndarray:
@@ -313,7 +324,7 @@ class MultiHypothesisRegistration:
         """F, G, R, ρ (M,) and ghost flags (M, N) of poses S (M, 4, 4) for completion points (N, 3)."""
         cfg = self.config
         X = _sim_apply(S, np.broadcast_to(comp_pts, (len(S),) + comp_pts.shape))
-        ghost = ghost_points(X, scene, cfg.ghost_support_radius, cfg.ghost_depth_margin)
+        ghost = ghost_points(X, scene, scene.support_radius, scene.depth_margin)
         F, R = inlier_stats(obs, comp_tree, S, cfg.inlier_dist)
         G = ghost.mean(1)
         rho = registration_reliability(F, G, R, cfg.lambda_G, cfg.lambda_R)
@@ -333,7 +344,7 @@ class MultiHypothesisRegistration:
         aff_c = _sim_apply(S0, np.broadcast_to(P[amask].mean(0, keepdims=True), (len(S0), 1, 3)))[:, 0]
         starts = distinct_starts(rho0, aff_c, 0.5 * cfg.merge_tol, cfg.n_fine)
         ghost0 = ghost_points(_sim_apply(S0[starts], np.broadcast_to(P, (len(starts),) + P.shape)), scene,
-                              cfg.ghost_support_radius, cfg.ghost_depth_margin)      # (B, N)
+                              scene.support_radius, scene.depth_margin)      # (B, N)
         ghost0[ghost0.sum(1) > len(P) - 10] = False  # (nearly) all ghosts: fit with all points
         S, iters = scaled_icp(obs, P, S0[starts], cfg, tree, exclude=ghost0)
         F, G, R, rho, ghost = self._score(S, P, tree, obs, scene)
@@ -345,10 +356,11 @@ class MultiHypothesisRegistration:
                 for b, i in enumerate(starts)]
 
     def register(self, completions: Sequence[Completion], affordance_masks: Sequence[np.ndarray],
-                 observed: np.ndarray, frames: Sequence[Observation]) -> RegistrationResult:
+                 observed: np.ndarray, frames: Sequence[Observation], depth_sigma: float = 0.0) -> RegistrationResult:
         """Hypotheses h_k for ``completions`` against the observed cloud (N, 3) and frames.
 
         affordance_masks: per completion, (N_c,) bool s_j ≥ γ (the points of A^(k), Eq. 2).
+        depth_sigma: the frames' depth noise σ (m), which widens the ghost margins (:class:`ObservedScene`).
         """
         cfg = self.config
         if len(completions) == 0:
@@ -359,7 +371,7 @@ class MultiHypothesisRegistration:
         if len(obs_all) < 6:
             raise PerceptionError(f"registration needs >= 6 observed points, got {len(obs_all)}; add views of the target")
         support = completions[0].params.get("support_height")
-        scene = ObservedScene.build(obs_all, frames, cfg, support)
+        scene = ObservedScene.build(obs_all, frames, cfg, support, depth_sigma=depth_sigma)
         rng = np.random.default_rng(cfg.seed)
         obs = scene.points
         obs_coarse = obs if len(obs) <= cfg.coarse_points else obs[np.sort(rng.choice(len(obs), cfg.coarse_points, replace=False))]

@@ -37,9 +37,12 @@ class ShapePriorFitScore:
     needs_category = True  #: the geometric segmenter passes the task category
 
     def __init__(self, config: PerceptionConfig | None = None, support_z: float | None = None,
-                 rho_scale: float = 0.3, fit_points: int | None = 600, fit_starts: int | None = 4):
+                 rho_scale: float = 0.3, fit_points: int | None = 600, fit_starts: int | None = 4,
+                 ghost_margin: float = 0.01):
         if not rho_scale > 0:
             raise ConfigError(f"ShapePriorFitScore rho_scale must be > 0, got {rho_scale!r}")
+        if not (isinstance(ghost_margin, (int, float)) and 0 <= ghost_margin < 0.5):
+            raise ConfigError(f"ShapePriorFitScore ghost_margin must be a distance in [0, 0.5) m, got {ghost_margin!r}")
         for name, v in (("fit_points", fit_points), ("fit_starts", fit_starts)):
             if v is not None and not (isinstance(v, int) and v >= 1):
                 raise ConfigError(f"ShapePriorFitScore {name} must be a positive int or None, got {v!r}")
@@ -51,9 +54,15 @@ class ShapePriorFitScore:
         # fit_points / fit_starts bound the cost of a fit: at most that many of the cluster's points and ICP
         # starts (None: the registration's max_obs_points / n_fine, 2000 / 8). 600 / 4 were chosen on dev by
         # bench_localisation.py: the same first masks at IoU >= 0.5 as 2000 / 8, in 0.6x the time.
+        # ghost_margin (m): the floor of the ghost test's support radius and depth margin in this fit. Looser
+        # than the registration's 5 mm: one fit of the category's mean shape to a first view asks whether the
+        # cluster is that kind of object, and the prior's shape error (an instance's handle is not the mean
+        # handle) must not count as seen-through space; 10 mm places more first masks on dev than 5 mm.
         reg = self.config.registration
         self.registration = MultiHypothesisRegistration(replace(
-            reg, flips=False, max_obs_points=fit_points or reg.max_obs_points, n_fine=fit_starts or reg.n_fine))
+            reg, flips=False, max_obs_points=fit_points or reg.max_obs_points, n_fine=fit_starts or reg.n_fine,
+            ghost_support_radius=max(reg.ghost_support_radius, ghost_margin),
+            ghost_depth_margin=max(reg.ghost_depth_margin, ghost_margin)))
         self.support_z = support_z
         self._decimated: tuple[object, object] | None = None    # (frame, its decimated copy): one per frame
         self._models: dict[bytes, np.ndarray] = {}              # cluster points -> best registered model, this frame
