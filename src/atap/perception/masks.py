@@ -395,9 +395,9 @@ class GeometricSegmenter:
         """The cluster without what lies under ``model`` when that part is a pedestal: at least
         ``pedestal_share`` of its points, and either narrower than the rest in both horizontal extents (at
         most ``pedestal_ratio`` of its length and of its width), or a long support under the rest's middle:
-        at most ``pedestal_ratio`` of its width, no longer than it, and centred across it within the inner
-        ``pedestal_inset`` of its width (a rail along a knife). An object's own side or bottom is as long and
-        as wide as the object or lies under its outline, and is never cut off. None otherwise."""
+        at most ``pedestal_ratio`` of its width, no longer than it (both along its own axes), centred across
+        it within the inner ``pedestal_inset`` of its width (a rail along a knife). An object's own side or
+        bottom is as long and as wide as the object or lies under its outline: never cut off (None)."""
         if cluster.pixels is None:
             return None
         drop = self._under_model(cluster, model)
@@ -413,7 +413,7 @@ class GeometricSegmenter:
         lo, hi = uv_top.min(axis=0), uv_top.max(axis=0)
         half = np.maximum((hi - lo) / 2, 1e-6)
         offset = abs(float(np.median(uv_drop[:, 1])) - (lo[1] + hi[1]) / 2) / half[1]
-        spans = uv_drop.max(axis=0) - uv_drop.min(axis=0)
+        spans = cluster_extents(cluster.points[drop])[:2]   # its own length, width: a rail askew under the object
         long_rail = (spans[1] <= self.params.pedestal_ratio * 2 * half[1] and spans[0] <= 2 * half[0]
                      and offset <= self.params.pedestal_inset)
         return top if long_rail else None
