@@ -236,6 +236,17 @@ def test_sim_errors_and_registry():
         GeometricSegmenter(voxel_size=0.0)
 
 
+def test_the_segmenter_is_configured_by_the_session_config():
+    from atap.episode.config import ATAPConfig
+
+    cfg = ATAPConfig().with_overrides(["segmenter.max_chroma=0.04", "segmenter.track_radius=0.08"])
+    seg = make_mask_provider(cfg.mask_provider, cfg.perception, cfg.segmenter)
+    assert (seg.params.max_chroma, seg.params.track_radius) == (0.04, 0.08)
+    assert cfg.hash() != ATAPConfig().hash(), "the segmenter's parameters are part of a row's config"
+    with pytest.raises(ConfigError, match="cluster_eps"):
+        ATAPConfig().with_overrides(["segmenter.cluster_eps=-1"])
+
+
 def test_perception_never_imports_sim():
     import pathlib
 

@@ -55,3 +55,17 @@ def test_an_objects_own_side_or_a_few_points_are_not_a_pedestal():
     stub = _grid((0.06, 0.064), (0.024, 0.026), (0.046, 0.048))  # under 5 % of the points
     flat = _grid((0.0, 0.15), (0.0, 0.05), (0.05, 0.06))
     assert seg._pedestal(_cluster(flat, stub), model=flat) is None
+
+
+def test_a_rail_askew_under_scissors_is_measured_along_its_own_axes():
+    top = _grid((0.0, 0.14), (0.0, 0.05), (0.05, 0.06))           # scissors-like, 14 x 5 cm
+    t = np.arange(0.0, 0.1, 0.004)                                # a 10 cm rail side turned 20 deg off the long axis
+    yaw = np.deg2rad(20.0)
+    rail = np.concatenate([np.stack([0.02 + t * np.cos(yaw) + dy * np.sin(yaw), 0.008 + t * np.sin(yaw) - dy * np.cos(yaw),
+                                     np.full_like(t, z)], axis=1)
+                           for dy in (0.0, 0.004) for z in np.arange(0.01, 0.049, 0.004)])
+    across = rail[:, :2] @ np.array([0.0, 1.0])
+    assert np.ptp(across) > 0.6 * 0.05, "across the scissors' axes the askew rail spans more than 0.6 of its width"
+    got = GeometricSegmenter()._pedestal(_cluster(top, rail), model=top)
+    assert got is not None, "its own width (4 mm) is what makes it a rail"
+    assert got.points[:, 2].min() >= 0.05 - GeometricSegmenter().params.base_margin - 1e-9
