@@ -11,6 +11,7 @@ IoU only; dev seeds only (it exists to tune the segmenter on dev).
 
 Run: .venv/bin/python benchmarks/bench_localisation.py --tasks knife-cut,scissors-cut --seeds 0-29 \
         --rho-scales 0.1,0.3,1 [--fit-points 0 --fit-starts 0] [--scene-cache DIR] [--set world.noise_scale=2]
+        [--set segmenter.merge_gap=0.05]
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def main() -> None:
                 for s in scales:
                     score.rho_scale = s
                     t0 = time.perf_counter()
-                    m = GeometricSegmenter(score_fn=score).masks(obs, spec).target
+                    m = GeometricSegmenter(cfg.segmenter, score_fn=score).masks(obs, spec).target
                     if s == scales[0]:       # the first scale registers every cluster; the others reuse it
                         seconds[task].append(time.perf_counter() - t0)
                     union = int(np.sum(m | gt))
