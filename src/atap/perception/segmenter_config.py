@@ -59,9 +59,11 @@ class GeometricSegmenterConfig(DictConfig):
     pedestal_inset: float = 0.75
     """A long pedestal's centre lies within this share of the rest's half width from its middle line: under
     the object's inner three quarters, where a rail is and an object's own side face (at its outline) is not."""
-    merge_gap: float = 0.03
+    merge_gap: float = 0.06
     """First frame: clusters within this distance (m) of the chosen target join it when their union scores
-    higher (a target split by an occluder or a colour edge)."""
+    higher (a target split by an occluder or a colour edge). 6 cm spans a stand's column between the two
+    pieces of a knife; on dev 0–99 (``benchmarks/bench_localisation.py``) it places 2 more first masks of
+    200 knives and scissors than 3 cm, and loses none."""
     max_merges: int = 2
     """At most this many clusters join the first frame's target."""
     merge_seeds: int = 3
