@@ -93,3 +93,8 @@ def test_fit_cost_bounds_reach_the_scorers_registration_and_bad_ones_are_refused
     for bad in ({"fit_points": 0}, {"fit_starts": 2.5}):
         with pytest.raises(ConfigError, match="positive int"):
             ShapePriorFitScore(**bad)
+    reg = s.registration.config        # the fit keeps 10 mm ghost margins; the episode's registration has 5 mm
+    assert (reg.ghost_support_radius, reg.ghost_depth_margin) == (0.01, 0.01)
+    assert ShapePriorFitScore(ghost_margin=0.0).registration.config.ghost_depth_margin == 0.005
+    with pytest.raises(ConfigError, match="ghost_margin"):
+        ShapePriorFitScore(ghost_margin=-0.01)

@@ -13,7 +13,8 @@
 # Order: current first, then superseded, newest first; the index keeps this order.
 
 # --- current
-dev_rail_0_99: {purpose: "Issue 32's targets on its own seeds (dev 0-99): atap on the realistic default world after the long-rail pedestal (c4a32ce), gt-grasp and the idealized world; its time ratio is not controlled (README.md there).", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.sensor=l515]"}
+dev_ghost_0_99: {purpose: "Issue 32's targets on its own seeds (dev 0-99) after the ghost test in sensor units and the 6 cm merge gap (8b98a48): atap on the realistic default world, noise 2, the idealized world and gt-grasp (README.md there lists each run's commit).", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, world.noise_scale=1.0, world.sensor=l515]"}
+localisation_merge_gap: {purpose: "First-frame target localisation with segmenter.merge_gap 3 cm and 6 cm (bench_localisation.py, dev 0-99): the printed outputs with their commands (README.md there).", status: current, superseded_by: null}
 dev_pedestal: {purpose: "atap on the realistic default world after the first frame's pedestal rescoring (a2a5e63), dev seeds 0-59: paired with dev_fit's rows on the same 180 scenes.", status: current, superseded_by: null}
 localisation_pedestal: {purpose: "First-frame target localisation with the segmenter's pedestal rescoring (bench_localisation.py, dev 0-29), against localisation_fit's fit_600_4 on the same scenes; the printed outputs with their commands (README.md there).", status: current, superseded_by: null}
 view_space_world: {purpose: "v_aff (issue 33) of today's default world and of the opt-in bin layout on dev seeds 0-29 (atap scene stats outputs with their commands, README.md there): the world has no hard scenes yet.", status: current, superseded_by: null}
@@ -31,6 +32,7 @@ test_v8: {purpose: "The test5 freeze (grasp-aware stop with quality bar 0.88, ch
 out_of_family_v8: {purpose: "Every method at the test5 freeze on the out-of-family objects: does the frozen method transfer.", status: current, superseded_by: null}
 
 # --- superseded (newest first)
+dev_rail_0_99: {purpose: "Issue 32's targets on its own seeds (dev 0-99): atap on the realistic default world after the long-rail pedestal (c4a32ce), gt-grasp and the idealized world; its time ratio is not controlled (README.md there).", status: superseded, superseded_by: dev_ghost_0_99, headline: "atap [mask_provider=geometric, world.sensor=l515]"}
 test_v8_pooled: {purpose: "The test5 freeze pooled over test5 and test6 (every method); its atap vs recon-nbv reading is superseded by the three-split pool, its other methods' pooled figures are only here.", status: superseded, superseded_by: test_v8_pooled3}
 dev_gaq88_fom02: {purpose: "Both test5 candidates together (quality bar 0.88 and open margin 0.02) on the dev scenes: the frozen atap episodes of the test5 freeze on dev.", status: superseded, superseded_by: dev_sensing}
 dev_gaq88_recon: {purpose: "The quality-bar rows of dev_gaq88 beside recon-nbv on the same dev scenes (steps ratio and FGS difference).", status: superseded, superseded_by: null}
