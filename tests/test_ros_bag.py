@@ -183,9 +183,9 @@ def episode(tmp_path_factory):
     return out, meta, frames, labels, json.loads((out / "live_decision.json").read_text())
 
 
-def _plan_lines(capsys, bag, *extra):
+def _plan_lines(capsys, bag, *extra, instruction="pour some water"):
     capsys.readouterr()
-    rc = cli_main(["plan", "--bag", str(bag), "--instruction", "pour some water", *extra])
+    rc = cli_main(["plan", "--bag", str(bag), "--instruction", instruction, *extra])
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     return [json.loads(line) for line in cap.out.splitlines()], cap.err
@@ -239,15 +239,20 @@ def test_bag_frames_carry_the_recorded_data(tmp_path, episode):
 
 
 @pytest.mark.parametrize("depth", ["16UC1", "compressedDepth"])
-def test_millimetre_depth_within_half_a_millimetre(tmp_path, capsys, episode, depth):
-    _, _, frames, labels, live = episode
+def test_millimetre_depth_within_half_a_millimetre(tmp_path, capsys, recorded, depth):
+    """Depth in millimetres (16UC1, compressedDepth) is within half a millimetre and plans to the live decision,
+    on an episode that grasps on its second frame (knife-cut 3). Not every episode's stop survives half a
+    millimetre: mug-pour 2's second frame verifies with millimetre depth and not with the float depth."""
+    rec = recorded("knife-cut", 3)
+    meta, frames, labels = load_recording(rec)
+    live = json.loads((rec / "live_decision.json").read_text())
     bag = write_episode_bag(tmp_path / "mm", "sqlite3", frames, labels, depth=depth)
     got = list(read_frames(bag, BagSpec(masks=MASKS)))
     for f, obs in zip(got, frames):
         assert np.array_equal(np.isnan(f.obs.depth), np.isnan(obs.depth))
         assert np.nanmax(np.abs(f.obs.depth - obs.depth)) <= 0.0005 + 1e-6
-    lines, _ = _plan_lines(capsys, bag, "--masks-topic", MASKS)
-    assert [ln["frame"] for ln in lines] == [0, 1] and lines[-1]["decision"] == live["decision"]
+    lines, _ = _plan_lines(capsys, bag, "--masks-topic", MASKS, instruction=meta["instruction"])
+    assert [ln["frame"] for ln in lines] == [0, 1] and lines[-1]["decision"] == live["decision"] == "grasp"
 
 
 def test_record_from_bag_then_plan_matches_live(tmp_path, capsys, episode):

@@ -38,8 +38,9 @@ T_LINK_OPT = transform([0.0, 0.015, 0.0], Rotation.from_euler("xyz", [-np.pi / 2
 @pytest.fixture(scope="module")
 def episode(tmp_path_factory):
     """(recording dir, meta, frames, labels, live decision dict, reference decisions): a 2-frame simulated
-    mug-pour episode and the decisions of a session stepped over its recorded frames (as the node steps)."""
-    out = record_episode("mug-pour", 2, tmp_path_factory.mktemp("rec") / "rec", steps=2)
+    knife-cut episode that grasps on its second frame, and the decisions of a session stepped over its
+    recorded frames (as the node steps)."""
+    out = record_episode("knife-cut", 3, tmp_path_factory.mktemp("rec") / "rec", steps=2)
     meta, frames, labels = load_recording(out)
     provider = RecordedMasks(labels)
     session = ATAP(ATAPConfig(), robot=robot_for("perceived"), mask_provider=provider).start(meta["instruction"],
