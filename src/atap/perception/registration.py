@@ -27,7 +27,7 @@ Definitions (τ = ``inlier_dist``):
   ``ghost_support_radius``) nor consistency with observed free space (in some acquired frame it
   projects onto valid measured depth D with z < D − ``ghost_depth_margin``: the camera saw
   through it; or it lies below the known support plane, which is solid). Both margins are at least
-  ``ghost_sigma_k`` σ of the depth noise measured on the frames' support plane (:class:`ObservedScene`),
+  ``ghost_sigma_k`` σ of the depth noise the pipeline measures on the table (:class:`ObservedScene`),
   so they follow the sensor (5 mm up to σ = 2.5 mm; the L515 at 0.5 m has σ ≈ 1.3 mm).
 """
 
@@ -104,8 +104,8 @@ class ObservedScene:
     tree: cKDTree
     free_space: FreeSpace
     support_height: float | None = None
-    support_radius: float = 0.01
-    depth_margin: float = 0.01
+    support_radius: float = 0.005
+    depth_margin: float = 0.005
     depth_sigma: float = 0.0
 
     @classmethod
