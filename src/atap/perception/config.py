@@ -197,7 +197,7 @@ class RegistrationConfig(DictConfig):
 
     ghost_support_radius: float = 0.005
     """A completed point has 3D support when an observed point lies within this (m); at least
-    ``ghost_sigma_k`` σ of the measured depth noise. 5 mm: below the 10–15 mm by which a knife's handle
+    ``ghost_sigma_k`` σ of the measured depth noise. 5 mm: below the 5–15 mm by which a knife's handle
     stands above its blade, so a handle imagined on the blade is refuted by the blade it hides."""
 
     ghost_depth_margin: float = 0.005

@@ -96,8 +96,8 @@ def hypothesis_entropy(w) -> np.ndarray | float:
 @dataclass
 class ObservedScene:
     """What registration compares against: observed points (N, 3) + their KD-tree + free space, and the
-    ghost test's margins (m): ``support_radius`` and ``depth_margin`` are the config's, raised to
-    ``ghost_sigma_k`` × ``depth_sigma``, the frames' depth noise σ (m; the pipeline measures it on the
+    ghost test's margins (m): ``support_radius`` and ``depth_margin`` are the config's, raised by :meth:`build`
+    to ``ghost_sigma_k`` × its ``depth_sigma``, the frames' depth noise σ (m; the pipeline measures it on the
     table: :func:`~atap.perception.depth_noise.frames_depth_sigma`; 0 when unknown)."""
 
     points: np.ndarray
@@ -106,7 +106,6 @@ class ObservedScene:
     support_height: float | None = None
     support_radius: float = 0.005
     depth_margin: float = 0.005
-    depth_sigma: float = 0.0
 
     @classmethod
     def build(cls, points: np.ndarray, frames: Sequence[Observation], config: RegistrationConfig,
@@ -119,7 +118,7 @@ class ObservedScene:
             p = p[idx]
         floor = config.ghost_sigma_k * float(depth_sigma)
         return cls(p, cKDTree(p), FreeSpace(frames, window=config.ghost_window), support_height,
-                   max(config.ghost_support_radius, floor), max(config.ghost_depth_margin, floor), float(depth_sigma))
+                   max(config.ghost_support_radius, floor), max(config.ghost_depth_margin, floor))
 
 
 def ghost_points(points: np.ndarray, scene: ObservedScene, support_radius: float, margin: float) -> np.ndarray:

@@ -57,7 +57,8 @@ class ShapePriorFitScore:
         # ghost_margin (m): the floor of the ghost test's support radius and depth margin in this fit. Looser
         # than the registration's 5 mm: one fit of the category's mean shape to a first view asks whether the
         # cluster is that kind of object, and the prior's shape error (an instance's handle is not the mean
-        # handle) must not count as seen-through space; 10 mm places more first masks on dev than 5 mm.
+        # handle) must not count as seen-through space. 10 mm is the value rho_scale and the fit bounds were
+        # chosen with on dev; 5 mm was not measured for this fit.
         reg = self.config.registration
         self.registration = MultiHypothesisRegistration(replace(
             reg, flips=False, max_obs_points=fit_points or reg.max_obs_points, n_fine=fit_starts or reg.n_fine,
