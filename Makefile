@@ -9,11 +9,11 @@ demo: setup
 	$(PY) -m atap demo --task mug-pour --seed 0 --out out/demo
 
 test: setup
-	$(PY) -m pytest -q -m "not slow" -n auto --dist loadfile   # pytest-xdist: one worker per core, a file per worker
+	$(PY) -m pytest -q -m "not slow" -n auto --dist loadfile --no-loadscope-reorder   # pytest-xdist: a file per worker, longest first (tests/conftest.py)
 
 test-cache: setup   # redraw the fast suite's committed scenes (tests/data/scene_cache) after atap.sim / atap.geometry change
 	rm -rf tests/data/scene_cache
-	ATAP_TEST_SCENE_CACHE=write $(PY) -m pytest -q -m "not slow" -n auto --dist loadfile
+	ATAP_TEST_SCENE_CACHE=write $(PY) -m pytest -q -m "not slow" -n auto --dist loadfile --no-loadscope-reorder
 	rm -f tests/data/scene_cache/*.lock
 
 test-slow: setup

@@ -6,6 +6,11 @@ worker draws, the others reuse), and points ``$ATAP_SCENE_CACHE`` there, so no s
 a committed one is not drawn at all. A cached scene is the scene drawn without a cache
 (``tests/test_scene_cache.py``); the tests of the sampler itself draw with ``cache_dir=""``.
 With ``ATAP_TEST_SCENE_CACHE=write`` the session writes into ``tests/data/scene_cache`` itself.
+
+``make test`` hands whole files to the xdist workers (``--dist loadfile --no-loadscope-reorder``) in
+collection order; ``pytest_collection_modifyitems`` puts the longest files first (SLOWEST_FIRST), so that
+the workers end together (longest-processing-time-first scheduling) instead of one worker taking a
+long file last.
 """
 
 from __future__ import annotations
@@ -35,6 +40,21 @@ def _session_cache() -> Path:
             tmp.rename(root)
             _made.append(root)
     return root
+
+
+#: The files with the most test time, longest first (``pytest --durations=0`` summed per file; 2-core
+#: machine, Dec 2026). A file missing here runs after them, in collection order; the list only orders.
+SLOWEST_FIRST = (
+    "test_gt_guard.py", "test_named_scenes.py", "test_grasp_stage_scenes.py", "test_bench.py",
+    "test_baselines.py", "test_episode.py", "test_ros_bag.py", "test_scenes.py", "test_scene_fixture.py",
+    "test_equation_paths.py", "test_viewer.py", "test_ros_node.py", "test_scene_cache.py",
+    "test_registration.py", "test_contact_graspnet.py", "test_objects.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))     # stable: keeps order within a file
 
 
 def pytest_configure(config):
