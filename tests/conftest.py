@@ -10,18 +10,24 @@ With ``ATAP_TEST_SCENE_CACHE=write`` the session writes into ``tests/data/scene_
 ``make test`` hands whole files to the xdist workers (``--dist loadfile --no-loadscope-reorder``) in
 collection order; ``pytest_collection_modifyitems`` puts the longest files first (SLOWEST_FIRST), so that
 the workers end together (longest-processing-time-first scheduling) instead of one worker taking a
-long file last.
+long file last. Each worker runs its BLAS and OpenMP on one thread: with one worker per core, more
+threads only oversubscribe the cores (their spin-waits made the suite 1.7× slower).
 """
 
 from __future__ import annotations
 
-import fcntl
 import os
-import shutil
-import tempfile
-from pathlib import Path
 
-from atap.sim.scene_cache import CACHE_ENV
+if os.environ.get("PYTEST_XDIST_WORKER"):    # before numpy / Open3D load: one thread each per xdist worker
+    for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+
+import fcntl  # noqa: E402
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from atap.sim.scene_cache import CACHE_ENV  # noqa: E402
 
 COMMITTED = Path(__file__).parent / "data" / "scene_cache"
 _made: list[Path] = []      # the copy this process made (removed at its end; xdist workers inherit the master's)
