@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import os
 
-if os.environ.get("PYTEST_XDIST_WORKER"):    # before numpy / Open3D load: one thread each per xdist worker
-    for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(_var, "1")
+from atap.eval.executors import THREAD_ENV      # stdlib only: numpy is not loaded yet
+
+if os.environ.get("PYTEST_XDIST_WORKER"):    # before numpy / Open3D load: one thread each, as bench workers
+    for _var, _n in THREAD_ENV.items():
+        os.environ.setdefault(_var, _n)
 
 import fcntl  # noqa: E402
 import shutil  # noqa: E402
