@@ -262,6 +262,37 @@ def test_same_rows_inline_and_process_pool(tmp_path):
     assert {r["runtime"]["executor"] for r in rows_b} == {"local"}
 
 
+WORKER_THREADS_MAIN = """
+import numpy  # a main module that loads numpy before the pool exists (as benchmarks/bench_workers.py does)
+import json
+import os
+from atap.eval.executors import THREAD_ENV, LocalExecutor
+
+def threads(_spec):
+    import threadpoolctl
+    return {p["internal_api"]: p["num_threads"] for p in threadpoolctl.threadpool_info()}
+
+if __name__ == "__main__":
+    before = dict(os.environ)
+    ex = LocalExecutor(workers=2)
+    print(json.dumps({"pools": ex.result(ex.submit(threads, None)), "env_kept": dict(os.environ) == before}))
+    ex.close()
+"""
+
+
+def test_local_workers_start_with_one_thread_per_numeric_library(tmp_path):
+    """Pool workers inherit THREAD_ENV when they spawn, so numpy's OpenBLAS runs one thread in each even
+    when the parent's main module had loaded numpy; the parent's own environment is left as it was."""
+    pytest.importorskip("threadpoolctl")
+    main = tmp_path / "main.py"
+    main.write_text(WORKER_THREADS_MAIN)
+    out = subprocess.run([sys.executable, str(main)], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["env_kept"] and set(got["pools"].values()) == {1}, got
+
+
 # ---------------------------------------------------------------------------------------- real episodes
 REAL_ARGS = ["--tasks", "knife-cut", "--seeds", "1-3", "--methods", "atap-no-active"]
 

@@ -23,6 +23,7 @@ nothing in a row depends on which worker ran it except ``runtime``.
 from __future__ import annotations
 
 import abc
+import contextlib
 import os
 import threading
 import time
@@ -132,9 +133,23 @@ def _watch_parent(ppid: int) -> None:
             os._exit(3)         # the runner died (e.g. SIGKILL): do not linger as an orphan
 
 
-def _init_local_worker(env: dict, ppid: int) -> None:
-    os.environ.update(env)
+def _init_local_worker(ppid: int) -> None:
     threading.Thread(target=_watch_parent, args=(ppid,), daemon=True).start()
+
+
+@contextlib.contextmanager
+def _environ(env: dict):
+    """``os.environ`` updated with ``env`` inside the block, restored after."""
+    old = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 class LocalExecutor(Executor):
@@ -161,18 +176,22 @@ class LocalExecutor(Executor):
             self._pool = None
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context(self.start_method),
-                                             initializer=_init_local_worker, initargs=(THREAD_ENV, os.getpid()))
+                                             initializer=_init_local_worker, initargs=(os.getpid(),))
             self._broken = False
         return self._pool
 
     def submit(self, fn, spec):
+        """The pool spawns its workers inside submit: they inherit THREAD_ENV from the start, before any
+        import (set in a worker's initializer, it came too late when the parent's main module had loaded
+        numpy, and each worker ran OpenBLAS on every core)."""
         from concurrent.futures.process import BrokenProcessPool
 
-        try:
-            return self._ensure_pool().submit(fn, spec)
-        except BrokenProcessPool:
-            self._broken = True
-            return self._ensure_pool().submit(fn, spec)
+        with _environ(THREAD_ENV):
+            try:
+                return self._ensure_pool().submit(fn, spec)
+            except BrokenProcessPool:
+                self._broken = True
+                return self._ensure_pool().submit(fn, spec)
 
     def wait(self, handles, timeout=None):
         from concurrent.futures import FIRST_COMPLETED
