@@ -69,3 +69,13 @@ def test_a_rail_askew_under_scissors_is_measured_along_its_own_axes():
     got = GeometricSegmenter()._pedestal(_cluster(top, rail), model=top)
     assert got is not None, "its own width (4 mm) is what makes it a rail"
     assert got.points[:, 2].min() >= 0.05 - GeometricSegmenter().params.base_margin - 1e-9
+
+
+def test_a_stands_column_under_its_plate_is_not_a_pedestal():
+    """A plate seen on its column looks like scissors on a rail, except that the column is taller than the
+    plate's visible part is long (scissors seed 15 of dev, a stand's plate chosen over the target)."""
+    plate = _grid((0.0, 0.08), (0.0, 0.04), (0.14, 0.15))        # 8 x 4 cm of a plate, 14 cm up
+    column = _grid((0.035, 0.045), (0.018, 0.022), (0.01, 0.135))  # its column, 12.5 cm tall
+    seg = GeometricSegmenter()
+    assert seg._pedestal(_cluster(plate, column), model=plate) is None
+    assert GeometricSegmenter(pedestal_height_ratio=2.0)._pedestal(_cluster(plate, column), model=plate) is not None

@@ -397,19 +397,19 @@ class GeometricSegmenter:
         most ``pedestal_ratio`` of its length and of its width), or a long support under the rest's middle:
         at most ``pedestal_ratio`` of its width, no longer than it (both along its own axes), centred across
         it within the inner ``pedestal_inset`` of its width (a rail along a knife). An object's own side or
-        bottom is as long and as wide as the object or lies under its outline: never cut off (None)."""
-        if cluster.pixels is None:
-            return None
-        drop = self._under_model(cluster, model)
-        if drop.all() or drop.mean() < self.params.pedestal_share:
+        bottom is as long and as wide as the object or lies under its outline, and a pedestal taller than
+        ``pedestal_height_ratio`` of the rest's length is a stand's column under its plate: neither is cut off."""
+        drop = self._under_model(cluster, model) if cluster.pixels is not None else None
+        if drop is None or drop.all() or drop.mean() < self.params.pedestal_share:
             return None
         top = self._without(cluster, drop)
-        ratio = cluster_extents(cluster.points[drop])[:2] / np.maximum(cluster_extents(top.points)[:2], 1e-6)
-        if np.all(ratio <= self.params.pedestal_ratio):
+        top_ext, z = cluster_extents(top.points), cluster.points[drop, 2]
+        if np.ptp(np.percentile(z, [2.0, 98.0])) > self.params.pedestal_height_ratio * top_ext[0]:
+            return None
+        if np.all(cluster_extents(cluster.points[drop])[:2] / np.maximum(top_ext[:2], 1e-6) <= self.params.pedestal_ratio):
             return top
         axes = footprint_axes(top.points)
-        uv_top = top.points[:, :2] @ axes                  # (M, 2) along the rest's length, width
-        uv_drop = cluster.points[drop, :2] @ axes
+        uv_top, uv_drop = top.points[:, :2] @ axes, cluster.points[drop, :2] @ axes   # (M, 2): along length, width
         lo, hi = uv_top.min(axis=0), uv_top.max(axis=0)
         half = np.maximum((hi - lo) / 2, 1e-6)
         offset = abs(float(np.median(uv_drop[:, 1])) - (lo[1] + hi[1]) / 2) / half[1]

@@ -59,6 +59,11 @@ class GeometricSegmenterConfig(DictConfig):
     pedestal_inset: float = 0.75
     """A long pedestal's centre lies within this share of the rest's half width from its middle line: under
     the object's inner three quarters, where a rail is and an object's own side face (at its outline) is not."""
+    pedestal_height_ratio: float = 1.0
+    """A pedestal is no taller (98th minus 2nd percentile of its z) than this share of the rest's length: a
+    rail is lower than the knife on it is long, a stand's column taller than what its plate shows. With it,
+    ``benchmarks/bench_localisation.py`` on dev 0–99 places one more scissors first mask (seed 15) and
+    moves no other (``docs/results/localisation_pedestal_height``)."""
     merge_gap: float = 0.06
     """First frame: clusters within this distance (m) of the chosen target join it when their union scores
     higher (a target split by an occluder or a colour edge). 6 cm spans a stand's column between the two
@@ -80,7 +85,7 @@ class GeometricSegmenterConfig(DictConfig):
     def __post_init__(self) -> None:
         for name in ("voxel_size", "plane_distance", "table_margin", "cluster_eps", "max_height", "hint_radius",
                      "hint_share", "merge_gap", "base_margin", "pedestal_share", "pedestal_ratio",
-                     "pedestal_inset"):
+                     "pedestal_inset", "pedestal_height_ratio"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"GeometricSegmenterConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("max_merges", "merge_seeds"):
