@@ -13,6 +13,7 @@
 # Order: current first, then superseded, newest first; the index keeps this order.
 
 # --- current
+dev_height_0_99: {purpose: "atap on the realistic default world (dev 0-99) and at noise 2 (0-29) at c55830c, after the pedestal height bound: the episode-level check of docs/results/localisation_pedestal_height (README.md there); gt-grasp and the idealized world stay in dev_ghost_0_99.", status: current, superseded_by: null, headline: "atap [world.noise_scale=1.0]"}
 localisation_pedestal_height: {purpose: "First-frame target localisation after the pedestal height bound (segmenter.pedestal_height_ratio = 1): bench_localisation outputs on dev 0-99 with their commands (README.md there); scissors seed 15 placed, no other seed moved.", status: current, superseded_by: null}
 speed_workers: {purpose: "Throughput of 1 and 2 local workers on the same 60 dev episodes (atap and recon-nbv, seeds 0-9 of each task) after workers inherit THREAD_ENV when they spawn: what benchmarks/bench_workers.py printed (docs/speed.md names the command).", status: current, superseded_by: null}
 dev_ghost_0_99: {purpose: "Issue 32's targets on its own seeds (dev 0-99) after the ghost test in sensor units and the 6 cm merge gap (8b98a48): atap on the realistic default world, noise 2, the idealized world and gt-grasp (README.md there lists each run's commit).", status: current, superseded_by: null, headline: "atap [mask_provider=geometric, segmenter.merge_gap=0.06, world.noise_scale=1.0, world.sensor=l515]"}
