@@ -60,6 +60,34 @@ if [ "${ATAP_EXTRAS:-0}" = "1" ] && ! dpkg -s $ROS_APT >/dev/null 2>&1; then
   fi
 fi
 
+# The ManiSkill3 backend (world.backend=maniskill3, docs/maniskill.md) with ATAP_EXTRAS=1: requirements-maniskill.lock,
+# and a Vulkan driver for SAPIEN's renderer with VK_KHR_external_semaphore_fd, i.e. Mesa >= 24.3 lavapipe. Debian 12
+# ships 22.3; its bookworm-backports suite (same mirror) has 25.x. Installed as root; otherwise the commands are printed.
+if [ "${ATAP_EXTRAS:-0}" = "1" ] && { [ ! -f .venv/.atap-maniskill ] || [ requirements-maniskill.lock -nt .venv/.atap-maniskill ]; }; then
+  echo "[setup] installing the maniskill extra (requirements-maniskill.lock: ManiSkill3, SAPIEN)"
+  .venv/bin/python -m pip install -q -r requirements-maniskill.lock
+  touch .venv/.atap-maniskill
+fi
+MESA_VERSION="$(dpkg-query -W -f='${Version}' mesa-vulkan-drivers 2>/dev/null || true)"
+if [ "${ATAP_EXTRAS:-0}" = "1" ] && ! dpkg --compare-versions "${MESA_VERSION:-0}" ge 24.3; then
+  DEB_URI="$(awk '/^URIs:/{u=$2} /^Suites:.*bookworm( |$)/{print u; exit}' /etc/apt/sources.list.d/debian.sources 2>/dev/null || true)"
+  DEB_URI="${DEB_URI:-$(awk '$1=="deb" && $3=="bookworm"{print $2; exit}' /etc/apt/sources.list 2>/dev/null || true)}"
+  DEB_URI="${DEB_URI:-http://deb.debian.org/debian}"
+  BACKPORTS="Types: deb\nURIs: $DEB_URI\nSuites: bookworm-backports\nComponents: main\nSigned-By: /usr/share/keyrings/debian-archive-keyring.gpg"
+  if [ "$(id -u)" = "0" ] && grep -q 'VERSION_CODENAME=bookworm' /etc/os-release 2>/dev/null; then
+    echo "[setup] installing Mesa's Vulkan drivers from bookworm-backports ($DEB_URI; SAPIEN needs Mesa >= 24.3, found ${MESA_VERSION:-none})"
+    printf "$BACKPORTS\n" > /etc/apt/sources.list.d/atap-bookworm-backports.sources
+    if ! { "${APT[@]}" update -qq && DEBIAN_FRONTEND=noninteractive "${APT[@]}" install -y -qq -t bookworm-backports \
+           mesa-vulkan-drivers >/dev/null; }; then
+      echo "[setup] warning: could not install mesa-vulkan-drivers from bookworm-backports; world.backend=maniskill3 and its tests are unavailable" >&2
+    fi
+  else
+    echo "[setup] world.backend=maniskill3 needs Mesa >= 24.3 (found ${MESA_VERSION:-none}). On Debian 12, as root:" >&2
+    echo "    printf '$BACKPORTS\\n' > /etc/apt/sources.list.d/atap-bookworm-backports.sources" >&2
+    echo "    apt-get update && apt-get install -y -t bookworm-backports mesa-vulkan-drivers" >&2
+  fi
+fi
+
 # The docs site's tools (make docs): ATAP_DOCS=1
 if [ "${ATAP_DOCS:-0}" = "1" ] && { [ ! -f .venv/.atap-docs ] || [ requirements-docs.lock -nt .venv/.atap-docs ]; }; then
   echo "[setup] installing the docs tools (requirements-docs.lock: MkDocs, Material, mkdocstrings)"

@@ -67,7 +67,8 @@ def cmd_scene_stats(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from atap.eval.demo import run_demo
 
-    result = run_demo(args.task, args.seed, args.out, method=args.method, instruction=args.instruction, rrd=args.rrd)
+    result = run_demo(args.task, args.seed, args.out, method=args.method, instruction=args.instruction, rrd=args.rrd,
+                      overrides=args.set)
     return 0 if result is not None else 1
 
 
@@ -224,6 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="out/demo")
     s.add_argument("--rrd", default=None, metavar="FILE",
                    help="also write a rerun recording of every step (needs atap[viewer]; open with `rerun FILE`)")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override the world (world.backend=maniskill3, world.noise_scale=2, scene.…, execution.…) "
+                        "or the method's config, as in `atap bench --set`")
     s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("record", help="write a recorded episode (frames + poses) from the simulator")

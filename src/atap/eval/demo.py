@@ -103,11 +103,16 @@ def save_report(result, snapshots: list, world, scene, out_png: str) -> None:
 
 
 def run_demo(task: str, seed: int, out: str, method: str = "atap", instruction: str | None = None,
-             rrd: str | None = None):
+             rrd: str | None = None, overrides: list[str] | None = None):
     """Sample the scene, run one episode with progress printout, write result.json and report.png
-    (and, with ``rrd``, a rerun recording of every step: :mod:`atap.eval.viewer`)."""
+    (and, with ``rrd``, a rerun recording of every step: :mod:`atap.eval.viewer`). overrides:
+    ``section.field=value`` of the world (``world.backend=maniskill3``) or of the method's config."""
+    from atap.episode.methods import effective_config
     from atap.episode.sim_episode import run_episode
+    from atap.eval.bench import load_study_config
     from atap.sim.scenes import sample_scene
+
+    config, sim = load_study_config(None, overrides)
 
     recorder, snapshots = None, []
     if rrd:
@@ -118,14 +123,15 @@ def run_demo(task: str, seed: int, out: str, method: str = "atap", instruction: 
     outdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     print(f"[atap demo] sampling scene {task} seed {seed} ...", flush=True)
-    world, scene = sample_scene(task, seed)
+    world, scene = sample_scene(task, seed, sim.world, sim.scene, exec_cfg=sim.execution)
     print(f"[atap demo] scene ready in {time.perf_counter() - t0:.1f}s: o_aff={scene.o_aff:.2f} ({scene.o_aff_bin}), "
           f"{len(scene.clutter_ids)} clutter objects", flush=True)
     try:
         if recorder is not None:
             recorder.log_ground_truth(world, scene)
         t_episode = time.perf_counter()
-        result = run_episode(world, scene, method, instruction=instruction,
+        result = run_episode(world, scene, method, config=effective_config(method, config), instruction=instruction,
+                             exec_cfg=sim.execution,
                              progress=lambda msg: print(f"[atap demo] {msg}", flush=True),
                              observers=[snapshots.append] + ([recorder] if recorder is not None else []))
         t_episode = time.perf_counter() - t_episode

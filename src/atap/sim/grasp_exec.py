@@ -25,7 +25,7 @@ from atap.config_io import DictConfig
 from atap.errors import ConfigError
 from atap.geometry.transforms import apply, invert, make_T
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
-from atap.sim.panda import FINGER_LINKS, HAND_LINK
+from atap.sim.panda import HAND_LINK
 
 #: ``affordance`` argument: world points (M, 3) at the call-time pose, a callable
 #: T_world_obj (4, 4) -> world points (M, 3), or None for the world's GT model.
@@ -127,7 +127,7 @@ def hand_pose_for_grasp(T_base_grasp: np.ndarray) -> np.ndarray:
 def execute_grasp(world, T_base_grasp: np.ndarray, width: float, target_id: int,
                   affordance_points_world: AffordanceSpec = None,
                   cfg: GraspExecConfig = GraspExecConfig()) -> GraspOutcome:
-    """Execute a parallel-jaw grasp on body ``target_id`` in ``world`` (an atap.sim.world.World).
+    """Execute a parallel-jaw grasp on body ``target_id`` in ``world`` (an :class:`atap.sim.arm_world.ArmWorld` of any backend).
 
     T_base_grasp: (4, 4) grasp pose (atap.robot convention). width: planned opening (m).
     affordance_points_world: GT affordance as (M, 3) world points at the target's pose now, a
@@ -135,7 +135,7 @@ def execute_grasp(world, T_base_grasp: np.ndarray, width: float, target_id: int,
     affordance_points). Points should be dense (<= 5 mm spacing): distances are to the nearest one.
     Deterministic for the same world state and inputs; the world is left in its final state.
     """
-    from atap.sim.world import check_transform
+    from atap.sim.arm_world import check_transform
 
     T_base_grasp = check_transform(T_base_grasp, "T_base_grasp")
     if not (np.isfinite(width) and width >= 0):
@@ -274,15 +274,8 @@ def _follow_path(world, path: np.ndarray, duration: float, watch_forces: bool, c
             panda.command_fingers(None, force=cfg.grasp_force)
         world.step()
         if watch_forces:
-            worst = max(worst, _max_contact_force(world, others))
+            worst = max(worst, world.robot_contact_force(others))
     return worst
-
-
-def _max_contact_force(world, bodies) -> tuple[float, int, int]:
-    """(force N, robot link, body) of the strongest robot contact with one of ``bodies`` now."""
-    c, robot = world.client, world.robot_id
-    pts = [(pt[9], pt[3], b) for b in bodies for pt in c.getContactPoints(bodyA=robot, bodyB=b)]
-    return max(pts, default=(0.0, -1, -1))
 
 
 def _close_fingers(world, q_hold: np.ndarray, cfg: GraspExecConfig) -> float:
@@ -305,15 +298,8 @@ def _hold(world, q_hold: np.ndarray, duration: float, cfg: GraspExecConfig) -> N
 
 
 # ---------------------------------------------------------------------- metrics
-def _finger_contacts(world, target_id: int) -> list[np.ndarray]:
-    """Per finger link: (K_i, 3) contact points on the target (world frame)."""
-    c = world.client
-    return [np.array([pt[6] for pt in c.getContactPoints(bodyA=world.robot_id, bodyB=target_id, linkIndexA=link)],
-                     dtype=float).reshape(-1, 3) for link in FINGER_LINKS]
-
-
 def _both_fingers_touch(world, target_id: int) -> bool:
-    return all(len(p) > 0 for p in _finger_contacts(world, target_id))
+    return all(len(p) > 0 for p in world.finger_contact_points(target_id))
 
 
 def _affordance_distance_fn(world, target_id: int, T_obj_start: np.ndarray, spec: AffordanceSpec
@@ -349,7 +335,7 @@ def _evaluate(world, target_id: int, T_obj_start: np.ndarray, affordance_dist, c
     """GS / FGS from the state after the hold."""
     T_now = world.object_pose(target_id)
     lift = float(T_now[2, 3] - T_obj_start[2, 3])
-    per_finger = _finger_contacts(world, target_id)
+    per_finger = world.finger_contact_points(target_id)
     pts = np.concatenate(per_finger, axis=0)
     dist = affordance_dist(pts, T_now) if len(pts) else np.zeros(0)
     gs = lift >= cfg.gs_min_lift and all(len(p) > 0 for p in per_finger)

@@ -55,6 +55,7 @@ from scipy.spatial.transform import Rotation
 from atap.errors import ConfigError
 from atap.geometry.transforms import apply, make_T
 from atap.sim import layout
+from atap.sim.backends import build_in_backend
 from atap.sim.clutter import box_model, make_cake_stand, make_occluder
 from atap.sim.grasp_exec import GraspExecConfig
 from atap.sim.gt_antipodal import GTGrasp
@@ -73,6 +74,7 @@ from atap.sim.world import World, WorldConfig
 REFERENCE_IMAGE = (360, 240)
 #: WorldConfig fields of the sensor model, which no draw reads (see :func:`scene_world_dict`).
 SENSOR_FIELDS = ("sensor", "sensor_params", "noise_scale", "seed")
+BACKEND_FIELDS = ("backend", "render_device")   #: scenes are drawn in PyBullet whatever the backend
 
 
 class SceneRejected(Exception):
@@ -399,7 +401,7 @@ def _check_at_rest(world: World, lin_tol: float = 0.01, ang_tol: float = 0.1) ->
 def scene_world_dict(world_cfg: WorldConfig) -> dict:
     """The world fields a draw depends on: all but the sensor model's (the sampler reads noise-free
     renders only), so the worlds of a noise sweep share their scenes."""
-    return {k: v for k, v in world_cfg.to_dict().items() if k not in SENSOR_FIELDS}
+    return {k: v for k, v in world_cfg.to_dict().items() if k not in SENSOR_FIELDS + BACKEND_FIELDS}
 
 
 def _reference_pixels(world: World, target_id: int) -> float:
@@ -476,7 +478,7 @@ def sample_scene(task: str, seed: int, world_cfg: WorldConfig | None = None, sce
     world, scene = _try_scene(TASKS[task], seed, known["attempt"], mode, world_cfg, cfg, user_objects, exec_cfg,
                               known)
     scene.rejected = dict(known["rejected"])
-    return world, scene
+    return build_in_backend(world, scene)
 
 
 def _accepted_draw(task: TaskDef, seed: int, mode: str, world_cfg: WorldConfig, cfg: SceneConfig,

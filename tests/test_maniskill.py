@@ -1,0 +1,150 @@
+"""The backend seam and the ManiSkill3 backend (world.backend=maniskill3).
+
+The config and error tests run everywhere. The rest need the extra ``atap[maniskill]`` and a Vulkan
+driver (``ATAP_EXTRAS=1 make setup`` installs both as root); without them they skip and say why.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from atap.errors import ConfigError, MissingDependencyError
+from atap.sim.world import WorldConfig
+
+
+def _maniskill_missing() -> str | None:
+    try:
+        import mani_skill  # noqa: F401
+        import sapien  # noqa: F401
+    except ImportError as exc:
+        return f"atap[maniskill] is not installed ({exc}); ATAP_EXTRAS=1 make setup installs it"
+    return None
+
+
+needs_maniskill = pytest.mark.skipif(_maniskill_missing() is not None, reason=str(_maniskill_missing()))
+
+
+def test_unknown_backend_is_a_config_error_listing_the_backends():
+    with pytest.raises(ConfigError, match=r"backend='bullet3'.*\['pybullet', 'maniskill3'\]"):
+        WorldConfig(backend="bullet3")
+    with pytest.raises(ConfigError, match="render_device"):
+        WorldConfig(backend="maniskill3", render_device="tpu")
+
+
+def test_backend_without_the_extra_names_the_extra_and_the_mesa_step(monkeypatch):
+    from atap.sim.maniskill import require_maniskill
+
+    monkeypatch.setitem(sys.modules, "mani_skill", None)        # import mani_skill -> ImportError
+    with pytest.raises(MissingDependencyError, match="requirements-maniskill.lock") as err:
+        require_maniskill()
+    assert "bookworm-backports" in str(err.value) and "mesa-vulkan-drivers" in str(err.value)
+
+
+def test_no_vulkan_device_quotes_sapien_and_says_how_to_install_lavapipe():
+    from atap.sim.maniskill import vulkan_error
+
+    err = vulkan_error(RuntimeError("failed to find a rendering device"))
+    assert isinstance(err, MissingDependencyError)
+    assert "failed to find a rendering device" in str(err) and "lavapipe" in str(err)
+    other = RuntimeError("something else")
+    assert vulkan_error(other) is other
+
+
+def test_the_draw_does_not_depend_on_the_backend():
+    """Both backends share one PyBullet draw: the scene cache key leaves the backend out."""
+    from atap.sim.scenes import scene_world_dict
+
+    assert scene_world_dict(WorldConfig()) == scene_world_dict(WorldConfig(backend="maniskill3", render_device="gpu"))
+
+
+@pytest.fixture(scope="module")
+def both_worlds():
+    from atap.sim.scenes import sample_scene
+
+    pb, pb_scene = sample_scene("mug-pour", 0, WorldConfig(sensor="ideal"))
+    ms, ms_scene = sample_scene("mug-pour", 0, WorldConfig(sensor="ideal", backend="maniskill3"))
+    yield pb, pb_scene, ms, ms_scene
+    pb.close()
+    ms.close()
+
+
+@needs_maniskill
+def test_same_task_and_seed_give_the_same_scene_in_both_backends(both_worlds):
+    pb, pb_scene, ms, ms_scene = both_worlds
+    assert type(ms).__name__ == "ManiSkillWorld"
+    assert ms.object_ids == pb.object_ids and ms_scene.target_id == pb_scene.target_id
+    for b in pb.object_ids:
+        assert ms.model(b).name == pb.model(b).name
+        np.testing.assert_allclose(ms.object_pose(b), pb.object_pose(b), atol=1e-5)
+    assert ms_scene.o_aff == pytest.approx(pb_scene.o_aff, abs=1e-6)
+    np.testing.assert_allclose(ms.camera_pose(), pb.camera_pose(), atol=1e-5)
+
+
+@needs_maniskill
+def test_the_wrist_cameras_see_the_same_depth_and_segmentation(both_worlds):
+    pb, _, ms, ms_scene = both_worlds
+    a, b = pb.observe(), ms.observe()
+    assert b.rgb.shape == (720, 1080, 3) and b.rgb.dtype == np.uint8 and b.depth.shape == (720, 1080)
+    np.testing.assert_allclose(b.K, a.K)
+    both = np.isfinite(a.depth) & np.isfinite(b.depth)
+    assert both.mean() > 0.99
+    assert np.median(np.abs(a.depth[both] - b.depth[both])) < 1e-3
+    seg_a, seg_b = a.sim.segmentation, b.sim.segmentation
+    assert (seg_a == seg_b).mean() > 0.99
+    t = ms_scene.target_id
+    assert abs(int((seg_b == t).sum()) - int((seg_a == t).sum())) < 0.05 * (seg_a == t).sum()
+
+
+@needs_maniskill
+def test_reachability_and_collision_checks_in_maniskill(both_worlds):
+    from atap.geometry.transforms import look_at
+
+    _, _, ms, _ = both_worlds
+    q0, T0 = ms.panda.arm_q(), ms.camera_pose()
+    assert ms.check_camera_pose(T0).ok
+    below = look_at(np.array([0.5, 0.0, -0.05]), np.array([0.5, 0.0, -0.5]))   # under the table top
+    res = ms.check_camera_pose(below)
+    assert not res.ok and res.reason in ("collision", "ik", "pose_error", "joint_limits")
+    far = look_at(np.array([2.0, 0.0, 0.5]), np.array([2.5, 0.0, 0.0]))
+    assert ms.check_camera_pose(far).reason == "workspace"
+    np.testing.assert_allclose(ms.panda.arm_q(), q0, atol=1e-6)     # checks never move the arm
+    # a hand pose pressed into the table is a collision by PhysX's contacts
+    T_hand = ms.panda.hand_pose().copy()
+    T_hand[2, 3] = 0.05
+    assert ms.solve_hand_pose(T_hand, pos_tol=0.01).reason == "collision"
+
+
+@needs_maniskill
+def test_state_snapshots_restore_the_physx_scene(both_worlds):
+    _, scene, ms, _ = both_worlds
+    t = scene.target_id
+    T0, state = ms.object_pose(t), ms.save_state()
+    lifted = T0.copy()
+    lifted[2, 3] += 0.1
+    ms.set_object_pose(t, lifted)
+    ms.step(24)
+    assert ms.object_pose(t)[2, 3] < lifted[2, 3] - 1e-3                # it falls
+    ms.restore_state(state)
+    np.testing.assert_allclose(ms.object_pose(t), T0, atol=1e-6)
+
+
+@needs_maniskill
+def test_the_gt_grasp_executes_in_maniskill_with_gs_and_fgs():
+    from atap.sim.grasp_exec import execute_grasp
+    from atap.sim.scenes import sample_scene
+
+    world, scene = sample_scene("mug-pour", 0, WorldConfig(sensor="ideal", backend="maniskill3"))
+    try:
+        g = scene.gt_grasp
+        out = execute_grasp(world, g.T_base_grasp, g.width, scene.target_id)
+        assert out.gs and out.fgs, out.to_dict()
+        assert out.lift_height > 0.1
+        # and a grasp in empty air misses: the fingers close on nothing
+        T = g.T_base_grasp.copy()
+        T[:3, 3] += np.array([0.0, 0.0, 0.25])
+        assert not execute_grasp(world, T, 0.02, scene.target_id).gs
+    finally:
+        world.close()
