@@ -15,6 +15,7 @@ nav:
   - Speed: speed.md
   - Learned backends: learned_backends.md
   - ROS bags: ros.md
+  - ManiSkill3 backend: maniskill.md
   - API reference: api.md
   - Results:
       - Index: results/README.md

@@ -148,3 +148,17 @@ def test_the_gt_grasp_executes_in_maniskill_with_gs_and_fgs():
         assert not execute_grasp(world, T, 0.02, scene.target_id).gs
     finally:
         world.close()
+
+
+@needs_maniskill
+def test_the_gt_grasp_bound_proves_its_grasp_in_maniskill(both_worlds):
+    """gt-grasp in another backend executes the GT planner's candidates there (state restored) and takes
+    the first with FGS, as the sampler proves a draw in PyBullet."""
+    from atap.episode.sim_episode import gt_grasp_decision
+
+    _, _, ms, scene = both_worlds
+    T0 = {b: ms.object_pose(b) for b in ms.object_ids}
+    d = gt_grasp_decision(ms, scene)
+    assert d.ok and "maniskill3" in d.reason
+    for b, T in T0.items():                                   # the trial executions left no trace
+        np.testing.assert_allclose(ms.object_pose(b), T, atol=1e-6)

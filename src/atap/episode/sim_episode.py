@@ -173,13 +173,31 @@ def run_session_in_world(world, scene, method, config, instruction: str | None =
     return session, decision, poses
 
 
+#: GT candidates a non-PyBullet backend executes for the gt-grasp bound (the sampler's gt_candidates default).
+BACKEND_GT_CANDIDATES = 3
+
+
 def gt_grasp_decision(world, scene, exec_cfg=None) -> GraspDecision:
     """The ``gt-grasp`` bound's decision (ORACLE: GT meshes): the GT grasp whose execution proved the
     scene solvable (``scene.gt_grasp``), or, when the sampler did not verify one, the best grasp of
-    the simulator's GT planner with a larger check budget (planned for ``exec_cfg``)."""
-    from atap.sim.gt_grasps import gt_affordance_grasps
+    the simulator's GT planner with a larger check budget (planned for ``exec_cfg``). In another
+    backend than PyBullet, the first of the GT planner's candidates whose execution there gives FGS
+    (from the current state, restored), as the sampler proves a draw in PyBullet."""
+    from atap.sim.gt_grasps import executed_gt_grasp, gt_affordance_grasps
 
     g = scene.gt_grasp
+    backend = getattr(world.cfg, "backend", "pybullet")
+    if g is not None and backend != "pybullet":
+        # the draw's GT grasp was proved in PyBullet, with its hand; prove one the same way in this backend
+        proved, _ = executed_gt_grasp(world, scene.target_id, scene.seed, max_checked=30,
+                                      exec_cfg=exec_cfg or GraspExecConfig(), candidates=BACKEND_GT_CANDIDATES)
+        if proved is not None:
+            return GraspDecision(proved.T_base_grasp, proved.width, proved.quality, {}, "gt-mesh", step=0,
+                                 termination="gt", reason=f"the GT grasp whose execution in {backend} proved "
+                                                          "the scene solvable there")
+        return GraspDecision(g.T_base_grasp, g.width, g.quality, {}, "gt-mesh", step=0, termination="gt",
+                             reason=f"fallback: no GT candidate executed in {backend}; the draw's "
+                                    "PyBullet-verified GT grasp")
     if g is not None:
         return GraspDecision(g.T_base_grasp, g.width, g.quality, {}, "gt-mesh", step=0, termination="gt",
                              reason="the GT grasp whose execution proved the scene solvable")

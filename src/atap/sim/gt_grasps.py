@@ -15,7 +15,7 @@ from atap.geometry.transforms import apply, invert
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
 from atap.sim.grasp_exec import GraspExecConfig, check_grasp_motion, execute_grasp
 from atap.sim.gt_antipodal import GTGrasp, antipodal_pairs, below_table, grasp_poses, hand_collides, quality
-from atap.sim.world import World
+from atap.sim.arm_world import ArmWorld as World
 
 
 def _surface_points(world: World, body: int, n: int, seed: int) -> np.ndarray:
@@ -50,8 +50,7 @@ def _grasp_pose_clear(world: World, target_id: int, T_hand: np.ndarray, opening:
     try:
         panda.reset_fingers(opening)
         panda.reset_arm(np.array(res.joints))
-        pts = world.client.getClosestPoints(panda.body, target_id, 0.0)
-        return all(pt[8] >= -0.001 for pt in pts)
+        return world.robot_penetration(target_id) <= 0.001
     finally:
         panda.restore(saved)
 

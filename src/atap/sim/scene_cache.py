@@ -33,6 +33,9 @@ from atap.sim.gt_antipodal import GTGrasp
 _PACKAGE = Path(__file__).resolve().parents[1]
 CACHE_ENV = "ATAP_SCENE_CACHE"  #: a directory every draw shares when its caller names none (see default_cache_dir)
 _SOURCES = ("sim", "geometry", "robot.py", "observation.py", "config_io.py", "errors.py")
+#: Files of atap.sim that no draw runs: the sensor model (the sampler reads noise-free renders,
+#: scenes.scene_world_dict) and the other backends, which build a scene after it is drawn (atap.sim.backends).
+_NOT_SAMPLED = ("sensors.py", "backends.py", "scene_spec.py")
 
 
 @lru_cache(maxsize=1)
@@ -44,7 +47,7 @@ def sampler_code_hash() -> str:
     for name in _SOURCES:
         root = _PACKAGE / name
         for f in sorted(root.rglob("*.py")) if root.is_dir() else [root]:
-            if f.name == "sensors.py":      # the sampler reads noise-free renders (scenes.scene_world_dict)
+            if f.name in _NOT_SAMPLED or f.parent.name == "maniskill":
                 continue
             h.update(str(f.relative_to(_PACKAGE)).encode())
             h.update(f.read_bytes())

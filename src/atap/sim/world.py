@@ -294,6 +294,11 @@ class World(ArmWorld):
         pts = [(pt[9], pt[3], b) for b in bodies for pt in c.getContactPoints(bodyA=robot, bodyB=b)]
         return max(pts, default=(0.0, -1, -1))
 
+    def robot_penetration(self, body_id: int) -> float:
+        """Deepest penetration (m, >= 0) of any robot link into body ``body_id`` at the current joints."""
+        pts = self.client.getClosestPoints(self.robot_id, body_id, 0.0)
+        return max([0.0] + [-float(pt[8]) for pt in pts])
+
     def finger_contact_points(self, target_id: int) -> list[np.ndarray]:
         """Per finger (left, right): (K_i, 3) contact points on body ``target_id`` now (world frame)."""
         c = self.client

@@ -236,15 +236,23 @@ class ManiSkillWorld(ArmWorld):
                 pts[link].append(p)
         return [np.array(pts[k], float).reshape(-1, 3) for k in (9, 10)]
 
-    def _arm_in_collision(self, exclude=()) -> bool:
-        """True when an arm link (base excluded) is within arm_clearance of the table, an object or a
-        non-adjacent link, by PhysX's contacts of one step from the current joints (state restored)."""
+    def _probe_contacts(self):
+        """:meth:`_contacts` of one PhysX step from the current state, which is then restored."""
         state = self.px.pack()
         try:
             self.px.step()
-            contacts = self._contacts()
+            return self._contacts()
         finally:
             self.px.unpack(state)
+
+    def robot_penetration(self, body_id: int) -> float:
+        """Deepest penetration (m, >= 0) of any robot link into body ``body_id`` at the current joints."""
+        return max([0.0] + [-sep for _, other, sep, _, _ in self._probe_contacts() if other == body_id])
+
+    def _arm_in_collision(self, exclude=()) -> bool:
+        """True when an arm link (base excluded) is within arm_clearance of the table, an object or a
+        non-adjacent link, by PhysX's contacts of one step from the current joints (state restored)."""
+        contacts = self._probe_contacts()
         pairs = set(SELF_COLLISION_PAIRS)
         skip = set(exclude)
         for link, other, sep, _, _ in contacts:
