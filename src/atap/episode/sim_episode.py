@@ -173,8 +173,9 @@ def run_session_in_world(world, scene, method, config, instruction: str | None =
     return session, decision, poses
 
 
-#: GT candidates a non-PyBullet backend executes for the gt-grasp bound (the sampler's gt_candidates default).
-BACKEND_GT_CANDIDATES = 3
+#: GT candidates a non-PyBullet backend executes for the gt-grasp bound, and the executions each must pass
+#: (the sampler's gt_candidates and gt_trials defaults: a state restore does not restore contact caches).
+BACKEND_GT_CANDIDATES, BACKEND_GT_TRIALS = 3, 2
 
 
 def gt_grasp_decision(world, scene, exec_cfg=None) -> GraspDecision:
@@ -190,7 +191,8 @@ def gt_grasp_decision(world, scene, exec_cfg=None) -> GraspDecision:
     if g is not None and backend != "pybullet":
         # the draw's GT grasp was proved in PyBullet, with its hand; prove one the same way in this backend
         proved, _ = executed_gt_grasp(world, scene.target_id, scene.seed, max_checked=30,
-                                      exec_cfg=exec_cfg or GraspExecConfig(), candidates=BACKEND_GT_CANDIDATES)
+                                      exec_cfg=exec_cfg or GraspExecConfig(), candidates=BACKEND_GT_CANDIDATES,
+                                      trials=BACKEND_GT_TRIALS)
         if proved is not None:
             return GraspDecision(proved.T_base_grasp, proved.width, proved.quality, {}, "gt-mesh", step=0,
                                  termination="gt", reason=f"the GT grasp whose execution in {backend} proved "
