@@ -162,3 +162,22 @@ def test_the_gt_grasp_bound_proves_its_grasp_in_maniskill(both_worlds):
     assert d.ok and "maniskill3" in d.reason
     for b, T in T0.items():                                   # the trial executions left no trace
         np.testing.assert_allclose(ms.object_pose(b), T, atol=1e-6)
+
+
+def test_a_missing_extra_stops_the_benchmark_before_any_episode(monkeypatch):
+    from atap.eval.bench import load_study_config, plan_episodes
+
+    monkeypatch.setitem(sys.modules, "mani_skill", None)
+    config, sim = load_study_config(None, ["world.backend=maniskill3"])
+    with pytest.raises(MissingDependencyError, match="atap\\[maniskill\\]|requirements-maniskill.lock"):
+        plan_episodes(["mug-pour"], [0], ["atap"], config, sim=sim)
+
+
+def test_backend_flag_is_short_for_the_world_override():
+    from atap.cli import _with_backend, build_parser
+
+    args = build_parser().parse_args(["bench", "--seeds", "0", "--backend", "maniskill3", "--set", "planner.T=2",
+                                      "--out", "x"])
+    assert _with_backend(args) == ["planner.T=2", "world.backend=maniskill3"]
+    args = build_parser().parse_args(["demo", "--backend", "maniskill3"])
+    assert _with_backend(args) == ["world.backend=maniskill3"]

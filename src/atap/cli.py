@@ -54,7 +54,7 @@ def cmd_scene_stats(args: argparse.Namespace) -> int:
     from atap.eval.bench import load_study_config
     from atap.eval.scene_report import occlusion_stats
 
-    config, sim = load_study_config(args.config, args.set)
+    config, sim = load_study_config(args.config, _with_backend(args))
     stats = occlusion_stats(args.task, args.seeds, objects_file=args.objects, progress=not args.quiet,
                             scene_cache=args.scene_cache, planner=config.planner, sim=sim)
     print(stats.format())
@@ -64,11 +64,17 @@ def cmd_scene_stats(args: argparse.Namespace) -> int:
     return 0
 
 
+def _with_backend(args: argparse.Namespace) -> list[str]:
+    """The --set overrides plus ``world.backend=NAME`` for --backend (commands without it: --set alone)."""
+    backend = getattr(args, "backend", None)
+    return list(args.set) + ([f"world.backend={backend}"] if backend else [])
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from atap.eval.demo import run_demo
 
     result = run_demo(args.task, args.seed, args.out, method=args.method, instruction=args.instruction, rrd=args.rrd,
-                      overrides=args.set)
+                      overrides=_with_backend(args))
     return 0 if result is not None else 1
 
 
@@ -146,7 +152,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.split and args.seeds is not None:
         raise ConfigError(f"give --split {args.split} or --seeds, not both")
     seeds = args.seeds if args.seeds is not None else _seeds(SPLITS[args.split or "dev"])
-    config, sim = load_study_config(args.config, args.set)
+    config, sim = load_study_config(args.config, _with_backend(args))
     methods = args.methods if args.methods else list(METHODS)
     budgets = parse_budgets(args.budgets) if args.budgets is not None else [None]
     if args.rrd_dir:
@@ -228,6 +234,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override the world (world.backend=maniskill3, world.noise_scale=2, scene.…, execution.…) "
                         "or the method's config, as in `atap bench --set`")
+    s.add_argument("--backend", default=None, metavar="NAME",
+                   help="physics backend, pybullet (default) or maniskill3: short for --set world.backend=NAME")
     s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("record", help="write a recorded episode (frames + poses) from the simulator")
@@ -269,6 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="config override, repeatable (e.g. --set planner.T=3, "
                         "--set world.sensor=d435, --set world.noise_scale=2, --set mask_provider=sim)")
+    s.add_argument("--backend", default=None, metavar="NAME",
+                   help="physics backend, pybullet (default) or maniskill3: short for --set world.backend=NAME")
     s.add_argument("--budgets", default=None, metavar="T,T,...",
                    help="run every method at each view budget planner.T (e.g. 0,1,2,3,5) into the same results; "
                         "`atap report` then draws FGS against T (budget.md / budget.png)")

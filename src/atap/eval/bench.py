@@ -116,8 +116,11 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
     from atap.sim.scene_types import TASKS
     from atap.sim.sim_config import SimConfig
 
+    from atap.sim.backends import check_backend
+
     config = config or ATAPConfig()
     sim_dict = (sim or SimConfig()).to_dict()
+    check_backend((sim or SimConfig()).world)
     bad = [t for t in tasks if t not in TASKS]
     if bad:
         raise ConfigError(f"unknown task(s) {bad}; known: {list(TASKS)}")

@@ -112,7 +112,10 @@ def run_demo(task: str, seed: int, out: str, method: str = "atap", instruction: 
     from atap.eval.bench import load_study_config
     from atap.sim.scenes import sample_scene
 
+    from atap.sim.backends import check_backend
+
     config, sim = load_study_config(None, overrides)
+    check_backend(sim.world)
 
     recorder, snapshots = None, []
     if rrd:

@@ -14,6 +14,15 @@ from atap.sim.scene_spec import scene_spec
 from atap.sim.scene_types import Scene
 
 
+def check_backend(world_cfg) -> None:
+    """Raise MissingDependencyError now, before any episode, when ``world_cfg.backend`` needs an extra
+    that is not installed (it names the extra and the system step)."""
+    if world_cfg.backend == "maniskill3":
+        from atap.sim.maniskill import require_maniskill
+
+        require_maniskill()
+
+
 def build_in_backend(world, scene: Scene):
     """(world, scene) in ``world.cfg.backend``: the PyBullet world itself, or the same scene built in
     ManiSkill3 (the PyBullet world is closed). Raises MissingDependencyError when the backend's extra
