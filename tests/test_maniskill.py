@@ -16,15 +16,21 @@ from atap.sim.world import WorldConfig
 
 
 def _maniskill_missing() -> str | None:
+    """Why the ManiSkill3 tests cannot run here, or None: the extra, and a Vulkan device for SAPIEN."""
     try:
         import mani_skill  # noqa: F401
-        import sapien  # noqa: F401
+        import sapien
     except ImportError as exc:
         return f"atap[maniskill] is not installed ({exc}); ATAP_EXTRAS=1 make setup installs it"
+    try:
+        sapien.render.RenderSystem()
+    except RuntimeError as exc:
+        return f"SAPIEN found no Vulkan device ({exc}); ATAP_EXTRAS=1 make setup installs Mesa's lavapipe as root"
     return None
 
 
-needs_maniskill = pytest.mark.skipif(_maniskill_missing() is not None, reason=str(_maniskill_missing()))
+_WHY = _maniskill_missing()
+needs_maniskill = pytest.mark.skipif(_WHY is not None, reason=str(_WHY))
 
 
 def test_unknown_backend_is_a_config_error_listing_the_backends():
