@@ -187,3 +187,13 @@ def test_backend_flag_is_short_for_the_world_override():
     assert _with_backend(args) == ["planner.T=2", "world.backend=maniskill3"]
     args = build_parser().parse_args(["demo", "--backend", "maniskill3"])
     assert _with_backend(args) == ["world.backend=maniskill3"]
+
+
+@needs_maniskill
+def test_one_render_system_outlives_the_worlds_of_a_process(both_worlds):
+    """SAPIEN drops its Vulkan context (and compiled shaders) with its last render system; the backend
+    keeps one per device so that a benchmark worker compiles them once, not once per episode."""
+    from atap.sim.maniskill import world as msworld
+
+    _, _, ms, _ = both_worlds
+    assert str(ms.env._render_device) in msworld._RENDER_KEEPALIVE

@@ -30,6 +30,18 @@ from atap.sim.scene_spec import SceneSpec
 from atap.sim.sensors import apply_sensor
 
 
+#: One SAPIEN render system per process and render device, kept alive across worlds: when the last one is
+#: garbage-collected, SAPIEN drops its Vulkan context and the next world recompiles its shaders (~6 s).
+_RENDER_KEEPALIVE: dict[str, object] = {}
+
+
+def _keep_renderer_alive(device) -> None:
+    import sapien
+
+    if str(device) not in _RENDER_KEEPALIVE:
+        _RENDER_KEEPALIVE[str(device)] = sapien.render.RenderSystem(device)
+
+
 class ManiSkillWorld(ArmWorld):
     """Table + ManiSkill3 Panda with the wrist RGB-D camera + the spec's objects (CPU physics).
 
@@ -61,6 +73,7 @@ class ManiSkillWorld(ArmWorld):
                                        sim_config=dict(sim_freq=freq, control_freq=freq,
                                                        scene_config=dict(gravity=[0.0, 0.0, cfg.gravity])))
             self.env.reset(seed=0)
+            _keep_renderer_alive(self.env._render_device)
         except RuntimeError as exc:
             shutil.rmtree(self._mesh_dir, ignore_errors=True)
             from atap.sim.maniskill import vulkan_error
