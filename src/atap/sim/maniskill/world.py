@@ -6,10 +6,11 @@ wrist camera is the environment's camera sensor, posed from the hand at every fr
 SAPIEN's rasteriser (shader pack "default": float depth from the position texture, per-actor
 segmentation) and pass through the same sensor model as PyBullet's (:func:`atap.sim.sensors.apply_sensor`).
 
-Physics is ManiSkill3's CPU PhysX at the world's time step, with ``solver_iterations`` position
-iterations (ManiSkill3's default of 15 let thin parts slip out of grasps that hold in PyBullet). Camera moves teleport the arm to the IK
-solution, as in PyBullet. Arm collision checks run PhysX's own narrow phase: the state is packed, the
-arm teleported, one step taken to collect contacts within the contact offset, and the state unpacked.
+Physics is ManiSkill3's CPU PhysX at the world's time step with ManiSkill3's solver settings (15
+position iterations; ``WorldConfig.solver_iterations`` is PyBullet's, docs/maniskill.md says why).
+Camera moves teleport the arm to the IK solution, as in PyBullet. Arm collision checks run PhysX's own
+narrow phase: the state is packed, the arm teleported, one step taken to collect contacts within the
+contact offset, and the state unpacked.
 """
 
 from __future__ import annotations
@@ -72,8 +73,7 @@ class ManiSkillWorld(ArmWorld):
                                        control_mode="pd_joint_pos", spec=spec, world_cfg=cfg,
                                        mesh_files=self._write_meshes(spec),
                                        sim_config=dict(sim_freq=freq, control_freq=freq,
-                                                       scene_config=dict(gravity=[0.0, 0.0, cfg.gravity],
-                                                                         solver_position_iterations=cfg.solver_iterations)))
+                                                       scene_config=dict(gravity=[0.0, 0.0, cfg.gravity])))
             self.env.reset(seed=0)
             _keep_renderer_alive(self.env._render_device)
         except RuntimeError as exc:
