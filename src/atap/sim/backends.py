@@ -29,6 +29,7 @@ def build_in_backend(world, scene: Scene):
     or its Vulkan driver is missing."""
     if world.cfg.backend == "pybullet":
         return world, scene
+    check_backend(world.cfg)
     from atap.sim.maniskill.world import ManiSkillWorld
 
     try:

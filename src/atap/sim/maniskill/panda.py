@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 
 from atap.robot import PANDA_MAX_OPENING
 from atap.sim.panda import HAND_LINK, READY_Q, IKSolution, panda_kinematics
@@ -27,10 +28,8 @@ _LINK_NAME = {8: "panda_hand", 9: "panda_leftfinger", 10: "panda_rightfinger"}
 FINGER_SPEED = 0.05
 
 
-def _pose_T(pose) -> np.ndarray:
+def pose_T(pose) -> np.ndarray:
     """(4, 4) of a ManiSkill3 batched Pose (first scene)."""
-    from scipy.spatial.transform import Rotation
-
     p = np.asarray(pose.p, float).reshape(-1, 3)[0]
     w, x, y, z = np.asarray(pose.q, float).reshape(-1, 4)[0]
     T = np.eye(4)
@@ -127,7 +126,7 @@ class ManiSkillPanda:
     # ------------------------------------------------------------------ kinematics
     def link_pose(self, link: int = HAND_LINK) -> np.ndarray:
         """(4, 4) world pose of a link (PyBullet index: 8 hand, 9 / 10 fingers) at the current joint state."""
-        return _pose_T(self.robot.links_map[_LINK_NAME[link]].pose)
+        return pose_T(self.robot.links_map[_LINK_NAME[link]].pose)
 
     def hand_pose(self) -> np.ndarray:
         """(4, 4) T_base_hand at the current joint state."""

@@ -23,13 +23,17 @@ import numpy as np
 import torch
 
 from atap.errors import ConfigError
+from atap.geometry.camera import intrinsics_from_fov
 from atap.observation import Observation, SimExtras
 from atap.sim import bodies
 from atap.sim.arm_world import ArmWorld, check_transform
-from atap.sim.maniskill import require_maniskill
+from atap.sim.maniskill import vulkan_error
+from atap.sim.maniskill.env import CAMERA_UID, R_CV_SAPIEN, AtapTabletopEnv, sapien_pose
+from atap.sim.maniskill.panda import LINK_INDEX, ManiSkillPanda, pose_T
 from atap.sim.panda import SELF_COLLISION_PAIRS
 from atap.sim.scene_spec import SceneSpec
 from atap.sim.sensors import apply_sensor
+from atap.sim.world import T_HAND_CAM
 
 
 #: One SAPIEN render system per process and render device, kept alive across worlds: when the last one is
@@ -45,18 +49,14 @@ def _keep_renderer_alive(device) -> None:
 
 
 class ManiSkillWorld(ArmWorld):
-    """Table + ManiSkill3 Panda with the wrist RGB-D camera + the spec's objects (CPU physics).
+    """Table + ManiSkill3 Panda with the wrist RGB-D camera + the spec's objects (CPU physics). Import this
+    module after :func:`atap.sim.maniskill.require_maniskill` (as :func:`atap.sim.backends.build_in_backend` does).
 
     cfg: atap's WorldConfig (backend "maniskill3"); spec: the scene. Body ids are the spec's, so a
     Scene drawn in PyBullet addresses the same objects here. Use as a context manager or :meth:`close`.
     """
 
     def __init__(self, cfg, spec: SceneSpec):
-        require_maniskill()
-        from atap.geometry.camera import intrinsics_from_fov
-        from atap.sim.maniskill.env import AtapTabletopEnv
-        from atap.sim.maniskill.panda import ManiSkillPanda
-        from atap.sim.world import T_HAND_CAM
 
         self.cfg, self.spec = cfg, spec
         self.rng = np.random.default_rng(0 if cfg.seed is None else cfg.seed)
@@ -78,8 +78,6 @@ class ManiSkillWorld(ArmWorld):
             _keep_renderer_alive(self.env._render_device)
         except RuntimeError as exc:
             shutil.rmtree(self._mesh_dir, ignore_errors=True)
-            from atap.sim.maniskill import vulkan_error
-
             raise vulkan_error(exc) from exc
         self.scene = self.env.scene
         self.px = self.scene.px
@@ -90,8 +88,6 @@ class ManiSkillWorld(ArmWorld):
         self._entity_body = {a._objs[0]: b for b, a in self._actors.items()}
         self._entity_body[self.env.table._objs[0]] = self.table_id
         self._link_of = {}
-        from atap.sim.maniskill.panda import LINK_INDEX
-
         for link in self.env.agent.robot.get_links():
             self._link_of[link._objs[0].entity] = LINK_INDEX.get(link.name, -2)
         self._seg_body = {int(a.per_scene_id[0]): b for b, a in self._actors.items()}
@@ -133,15 +129,11 @@ class ManiSkillWorld(ArmWorld):
 
     def object_pose(self, body_id: int) -> np.ndarray:
         """(4, 4) T_world_obj of an object."""
-        from atap.sim.maniskill.panda import _pose_T
-
         self._require_object(body_id)
-        return _pose_T(self._actors[body_id].pose)
+        return pose_T(self._actors[body_id].pose)
 
     def set_object_pose(self, body_id: int, T_world_obj: np.ndarray) -> None:
         """Teleport an object so its object frame is at T_world_obj (4, 4), with zero velocity."""
-        from atap.sim.maniskill.env import sapien_pose
-
         self._require_object(body_id)
         actor = self._actors[body_id]
         actor.set_pose(sapien_pose(check_transform(T_world_obj, "T_world_obj")))
@@ -186,8 +178,6 @@ class ManiSkillWorld(ArmWorld):
     def render(self, T_base_cam: np.ndarray, visible_bodies=None, noise: bool = False) -> Observation:
         """Render from an arbitrary camera pose (4, 4) without moving the arm; visible_bodies: body ids
         to draw (None = all; the others' visuals are hidden for this frame); noise: the sensor model."""
-        from atap.sim.maniskill.env import CAMERA_UID, R_CV_SAPIEN, sapien_pose
-
         T_base_cam = check_transform(T_base_cam, "T_base_cam")
         cfg = self.cfg
         hidden = [] if visible_bodies is None else [b for b in self._actors if b not in set(visible_bodies)]
