@@ -113,10 +113,9 @@ def plan_episodes(tasks: list[str], seeds: list[int], methods: list[str], config
     from atap.episode.config import ATAPConfig
     from atap.episode.methods import METHODS, effective_config
     from atap.episode.session import check_setup
+    from atap.sim.backends import check_backend
     from atap.sim.scene_types import TASKS
     from atap.sim.sim_config import SimConfig
-
-    from atap.sim.backends import check_backend
 
     config = config or ATAPConfig()
     sim_dict = (sim or SimConfig()).to_dict()

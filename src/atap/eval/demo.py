@@ -110,9 +110,8 @@ def run_demo(task: str, seed: int, out: str, method: str = "atap", instruction: 
     from atap.episode.methods import effective_config
     from atap.episode.sim_episode import run_episode
     from atap.eval.bench import load_study_config
-    from atap.sim.scenes import sample_scene
-
     from atap.sim.backends import check_backend
+    from atap.sim.scenes import sample_scene
 
     config, sim = load_study_config(None, overrides)
     check_backend(sim.world)
