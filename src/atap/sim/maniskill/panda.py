@@ -38,7 +38,7 @@ def pose_T(pose) -> np.ndarray:
 
 
 class ManiSkillPanda:
-    """One ManiSkill3 Panda agent (``atap_panda``) in a CPU scene."""
+    """One ManiSkill3 Panda agent (``atap_panda``) in a CPU scene; its drives hold the joints it starts at."""
 
     def __init__(self, agent, time_step: float):
         self.agent, self.robot, self.dt = agent, agent.robot, float(time_step)
@@ -49,8 +49,8 @@ class ManiSkillPanda:
         self._arm_target, self._finger_target = READY_Q.copy(), PANDA_MAX_OPENING / 2
         self._finger_force: float | None = None
         self._closing = False
-        self.set_arm_q(READY_Q)
-        self.set_finger_width(PANDA_MAX_OPENING)
+        self.set_arm_q(self.arm_q())            # hold the joints the environment started them at
+        self.set_finger_width(self.finger_width())
 
     # ------------------------------------------------------------------ state
     def _q(self) -> np.ndarray:

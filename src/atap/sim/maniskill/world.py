@@ -20,6 +20,7 @@ import shutil
 import tempfile
 
 import numpy as np
+import sapien
 import torch
 
 from atap.errors import ConfigError
@@ -42,8 +43,6 @@ _RENDER_KEEPALIVE: dict[str, object] = {}
 
 
 def _keep_renderer_alive(device) -> None:
-    import sapien
-
     if str(device) not in _RENDER_KEEPALIVE:
         _RENDER_KEEPALIVE[str(device)] = sapien.render.RenderSystem(device)
 
@@ -57,7 +56,6 @@ class ManiSkillWorld(ArmWorld):
     """
 
     def __init__(self, cfg, spec: SceneSpec):
-
         self.cfg, self.spec = cfg, spec
         self.rng = np.random.default_rng(0 if cfg.seed is None else cfg.seed)
         self.sensor = cfg.profile()
@@ -81,18 +79,15 @@ class ManiSkillWorld(ArmWorld):
             raise vulkan_error(exc) from exc
         self.scene = self.env.scene
         self.px = self.scene.px
-        self.panda = ManiSkillPanda(self.env.agent, cfg.time_step)
-        self.panda.set_arm_q(spec.arm_q)
-        self.panda.set_finger_width(spec.finger_width)
+        self.panda = ManiSkillPanda(self.env.agent, cfg.time_step)   # at the spec's joints (the env's episode start)
         self._actors = dict(self.env.actors)
         self._entity_body = {a._objs[0]: b for b, a in self._actors.items()}
         self._entity_body[self.env.table._objs[0]] = self.table_id
+        self._seg_body = {int(a.per_scene_id[0]): b for b, a in self._actors.items()}
+        self._seg_body[int(self.env.table.per_scene_id[0])] = self.table_id
         self._link_of = {}
         for link in self.env.agent.robot.get_links():
             self._link_of[link._objs[0].entity] = LINK_INDEX.get(link.name, -2)
-        self._seg_body = {int(a.per_scene_id[0]): b for b, a in self._actors.items()}
-        self._seg_body[int(self.env.table.per_scene_id[0])] = self.table_id
-        for link in self.env.agent.robot.get_links():
             self._seg_body[int(link.per_scene_id[0])] = self.robot_id
         self._states: dict[int, bytes] = {}
 
