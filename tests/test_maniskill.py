@@ -138,20 +138,34 @@ def test_state_snapshots_restore_the_physx_scene(both_worlds):
 
 
 @needs_maniskill
-def test_the_gt_grasp_executes_in_maniskill_with_gs_and_fgs():
-    from atap.sim.grasp_exec import execute_grasp
+def test_the_gt_grasp_executes_in_maniskill_with_gs_and_fgs(monkeypatch):
+    from atap.sim import grasp_exec
     from atap.sim.scenes import sample_scene
 
     world, scene = sample_scene("mug-pour", 0, WorldConfig(sensor="ideal", backend="maniskill3"))
+    squeeze = {}
+
+    def close_and_measure(w, q_hold, cfg):
+        width = close(w, q_hold, cfg)
+        for link, other, _, force, _ in w._contacts():
+            if other == scene.target_id and link in (9, 10):
+                squeeze[link] = squeeze.get(link, 0.0) + force
+        return width
+
+    close = grasp_exec._close_fingers
+    monkeypatch.setattr(grasp_exec, "_close_fingers", close_and_measure)
     try:
         g = scene.gt_grasp
-        out = execute_grasp(world, g.T_base_grasp, g.width, scene.target_id)
+        out = grasp_exec.execute_grasp(world, g.T_base_grasp, g.width, scene.target_id)
         assert out.gs and out.fgs, out.to_dict()
         assert out.lift_height > 0.1
+        # the Franka Hand's grasp action: once the part blocks the fingers, each squeezes with the grasp force
+        force = grasp_exec.GraspExecConfig().grasp_force
+        assert len(squeeze) == 2 and min(squeeze.values()) > 0.8 * force, squeeze
         # and a grasp in empty air misses: the fingers close on nothing
         T = g.T_base_grasp.copy()
         T[:3, 3] += np.array([0.0, 0.0, 0.25])
-        assert not execute_grasp(world, T, 0.02, scene.target_id).gs
+        assert not grasp_exec.execute_grasp(world, T, 0.02, scene.target_id).gs
     finally:
         world.close()
 

@@ -5,8 +5,9 @@ ManiSkill3's panda_v2.urdf has the kinematic chain of pybullet_data's panda.urdf
 agree to 1e-6 m), so both backends share :class:`~atap.sim.panda.PandaKinematics` for IK. Link indices
 follow PyBullet's (:data:`LINK_INDEX`), so grasp execution and the collision checks speak one language.
 The arm and finger drives are the ones ManiSkill3's ``pd_joint_pos`` controller configures
-(stiffness 1e3, damping 1e2); closing commands a target past the closed stop, so the squeeze is the
-drive's force limit, set to the requested force.
+(stiffness 1e3, damping 1e2). Closing follows the Franka Hand's grasp action: the fingers move shut at
+its speed until the part blocks them, then squeeze with the requested force (the target jumps past the
+closed stop, so the squeeze is the drive's force limit).
 """
 
 from __future__ import annotations
@@ -26,6 +27,11 @@ _LINK_NAME = {8: "panda_hand", 9: "panda_leftfinger", 10: "panda_rightfinger"}
 #: Closing speed of each finger (m/s): the Franka Hand's 50 mm/s (datasheet). A drive that jumped to the
 #: closed target would fling a finger through a few-millimetre part within one PhysX step.
 FINGER_SPEED = 0.05
+#: ManiSkill3's finger drive gains (its Panda's ``gripper_stiffness`` / ``gripper_damping``).
+FINGER_STIFFNESS, FINGER_DAMPING = 1e3, 1e2
+#: A closing finger that lags its moving target by more than this (m) is blocked by the part. Moving
+#: freely at FINGER_SPEED, the drive lags by damping·v / stiffness = 5 mm; 3 mm more is 3 N of contact.
+STALL_LAG = FINGER_DAMPING * FINGER_SPEED / FINGER_STIFFNESS + 0.003
 
 
 def pose_T(pose) -> np.ndarray:
@@ -109,18 +115,23 @@ class ManiSkillPanda:
         self._send()
 
     def command_fingers(self, width: float | None = None, force: float = 40.0) -> None:
-        """Drive both fingers to half of ``width`` each, each with at most ``force`` N. width None: squeeze,
+        """Drive both fingers to half of ``width`` each, each with at most ``force`` N. width None: grasp,
         the targets moving shut at FINGER_SPEED from where the fingers are, one time step per call (grasp
-        execution calls it once per step), on to past the closed stop so that the squeeze is ``force``."""
+        execution calls it once per step); once a finger lags its target by STALL_LAG (the part blocks
+        it), the targets jump past the closed stop, so that the squeeze is ``force`` at once."""
         if force != self._finger_force:
             for j in self._joints[7:9]:
-                j.set_drive_properties(stiffness=1e3, damping=1e2, force_limit=float(force))
+                j.set_drive_properties(stiffness=FINGER_STIFFNESS, damping=FINGER_DAMPING, force_limit=float(force))
             self._finger_force = force
         if width is not None:
             self._finger_target, self._closing = float(np.clip(width, 0.0, PANDA_MAX_OPENING)) / 2.0, False
         else:
-            start = self._finger_target if self._closing else self.finger_width() / 2.0
-            self._finger_target, self._closing = max(start - FINGER_SPEED * self.dt, -PANDA_MAX_OPENING / 2), True
+            pos = self.finger_width() / 2.0
+            start = self._finger_target if self._closing else pos
+            target = start - FINGER_SPEED * self.dt
+            if pos - target > STALL_LAG:
+                target = -PANDA_MAX_OPENING / 2
+            self._finger_target, self._closing = max(target, -PANDA_MAX_OPENING / 2), True
         self._send()
 
     # ------------------------------------------------------------------ kinematics
