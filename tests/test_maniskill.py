@@ -138,6 +138,38 @@ def test_state_snapshots_restore_the_physx_scene(both_worlds):
 
 
 @needs_maniskill
+def test_objects_rest_where_pybullet_settled_them(both_worlds):
+    """Shapes rest 1 mm proud (PyBullet's convex margin), so the PyBullet-settled scene is at rest in PhysX."""
+    _, _, ms, _ = both_worlds
+    T0, state = {b: ms.object_pose(b) for b in ms.object_ids}, ms.save_state()
+    ms.settle(max_steps=240)
+    moved = max(np.linalg.norm(ms.object_pose(b)[:3, 3] - T[:3, 3]) for b, T in T0.items())
+    ms.restore_state(state)
+    assert moved < 2e-4, moved
+
+
+@needs_maniskill
+def test_a_state_evolves_the_same_way_whatever_came_before(both_worlds):
+    """A snapshot leaves out PhysX's contact caches; the world steps a restored or probed state in a rebuilt
+    scene, so the same grasp from the same state ends the same, bit for bit."""
+    from atap.sim.grasp_exec import execute_grasp
+
+    _, _, ms, scene = both_worlds
+    g, t, state = scene.gt_grasp, scene.target_id, ms.save_state()
+    ends = []
+    for probes in (0, 3):
+        ms.restore_state(state)
+        for _ in range(probes):                              # collision probes step and unpack PhysX
+            ms.check_camera_pose(ms.camera_pose())
+        out = execute_grasp(ms, g.T_base_grasp, g.width, t)
+        ends.append((out.reason, ms.object_pose(t), ms.panda.finger_width()))
+    ms.restore_state(state)
+    assert ends[0][0] == ends[1][0] == "ok"
+    np.testing.assert_array_equal(ends[0][1], ends[1][1])
+    assert ends[0][2] == ends[1][2]
+
+
+@needs_maniskill
 def test_the_gt_grasp_executes_in_maniskill_with_gs_and_fgs(monkeypatch):
     from atap.sim import grasp_exec
     from atap.sim.scenes import sample_scene

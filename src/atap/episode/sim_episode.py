@@ -174,7 +174,7 @@ def run_session_in_world(world, scene, method, config, instruction: str | None =
 
 
 #: GT candidates a non-PyBullet backend executes for the gt-grasp bound, and the executions each must pass
-#: (the sampler's gt_candidates and gt_trials defaults: a state restore does not restore contact caches).
+#: (the sampler's gt_candidates and gt_trials defaults).
 BACKEND_GT_CANDIDATES, BACKEND_GT_TRIALS = 3, 2
 
 

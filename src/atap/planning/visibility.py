@@ -12,7 +12,6 @@ from typing import Sequence
 
 import numpy as np
 
-from atap.geometry.camera import project
 from atap.geometry.raycast import RayScene
 from atap.perception.types import Box, Hypothesis
 from atap.planning.config import PlanningInputError
@@ -44,12 +43,13 @@ def _frustum(p: np.ndarray, T: np.ndarray, K: np.ndarray, shape: tuple[int, int]
     """In-frustum mask (M, N) and base-frame offsets p_n − t_m (M, N, 3) of points p (N, 3), poses T (M, 4, 4)."""
     d = p[None, :, :] - T[:, None, :3, 3]                      # (M, N, 3) eye -> point, base frame
     p_cam = d @ T[:, :3, :3]                                    # rows R_m^T (p_n - t_m)
-    uv, z = project(p_cam.reshape(-1, 3), np.asarray(K, float))
+    x, y, z = p_cam[..., 0], p_cam[..., 1], p_cam[..., 2]
     h, w = shape
-    with np.errstate(invalid="ignore"):
-        ok = ((z >= near) & (z <= far) & (uv[:, 0] >= 0) & (uv[:, 0] < w)
-              & (uv[:, 1] >= 0) & (uv[:, 1] < h))
-    return ok.reshape(len(T), len(p)), d
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = K[0, 0] * x / z + K[0, 2]                           # as atap.geometry.camera.project
+        v = K[1, 1] * y / z + K[1, 2]
+        ok = (z >= near) & (z <= far) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    return ok, d
 
 
 def in_frustum(points: np.ndarray, T_base_cams: np.ndarray, K: np.ndarray, shape: tuple[int, int],
@@ -74,14 +74,15 @@ def visible_from_views(points: np.ndarray, T_base_cams: np.ndarray, K: np.ndarra
     p = np.asarray(points, float).reshape(-1, 3)
     T = _check_poses(T_base_cams)
     vis, d_all = _frustum(p, T, K, shape, near, far)
-    m_idx, n_idx = np.nonzero(vis)
+    m_idx = np.nonzero(vis)[0]
     if len(m_idx) == 0:
         return vis
-    d = d_all[m_idx, n_idx]
-    dist = np.linalg.norm(d, axis=1)
+    d = d_all[vis]                                              # (R, 3) in np.nonzero's order
+    dist = np.sqrt(np.einsum("ij,ij->i", d, d))
     t_hit = occluders.hit_distance(T[m_idx, :3, 3], d / np.maximum(dist, 1e-12)[:, None])
-    vis[m_idx, n_idx] = t_hit >= dist - tol
-    return vis
+    out = np.zeros_like(vis)
+    out[vis] = t_hit >= dist - tol
+    return out
 
 
 def visible(points: np.ndarray, T_base_cam: np.ndarray, K: np.ndarray, shape: tuple[int, int],

@@ -19,6 +19,7 @@ from mani_skill.utils.registration import register_env
 from atap.geometry.camera import intrinsics_from_fov
 from atap.geometry.transforms import pos_quat_xyzw_from_T
 from atap.sim import layout
+from atap.sim.bodies import COLLISION_MARGIN
 from atap.sim.world import LIGHT_DIRECTION, TABLE_RGBA
 from atap.sim.scene_spec import SceneSpec
 
@@ -53,7 +54,12 @@ class AtapPanda(ManiSkillPandaAgent):
 @register_env(ENV_ID, max_episode_steps=10 ** 9)
 class AtapTabletopEnv(BaseEnv):
     """One atap scene in ManiSkill3. spec: the scene; world_cfg: atap's WorldConfig (camera, friction);
-    mesh_files: body id -> ([convex piece .obj paths], visual .obj path), written by the world."""
+    mesh_files: body id -> ([convex piece .obj paths], visual .obj path), written by the world.
+
+    Each object's collision shapes rest COLLISION_MARGIN (1 mm) proud of what they touch (PhysX's rest
+    offset), as PyBullet's convex margin makes them in the draw. With PhysX's default of 0, every
+    object of the PyBullet-settled scene dropped 1-2 mm at the first steps, and a part balanced on its
+    rail landed differently depending on the solver's history."""
 
     SUPPORTED_ROBOTS = [AtapPanda.uid]
 
@@ -94,7 +100,10 @@ class AtapTabletopEnv(BaseEnv):
             b.add_visual_from_file(visual, material=sapien.render.RenderMaterial(base_color=linear_rgba(obj.model.rgba)))
             b.initial_pose = sapien_pose(obj.T_world_obj)
             name = f"body{obj.body_id}_{obj.model.name}"
-            self.actors[obj.body_id] = b.build_static(name) if obj.fixed else b.build(name)
+            actor = b.build_static(name) if obj.fixed else b.build(name)
+            for shape in actor._objs[0].find_component_by_type(sapien.physx.PhysxRigidBaseComponent).collision_shapes:
+                shape.set_rest_offset(COLLISION_MARGIN)
+            self.actors[obj.body_id] = actor
 
     def _initialize_episode(self, env_idx, options: dict):
         q = np.concatenate([self.spec.arm_q, [self.spec.finger_width / 2] * 2])[None].astype(np.float32)

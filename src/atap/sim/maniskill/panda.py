@@ -47,16 +47,24 @@ class ManiSkillPanda:
     """One ManiSkill3 Panda agent (``atap_panda``) in a CPU scene; its drives hold the joints it starts at."""
 
     def __init__(self, agent, time_step: float):
-        self.agent, self.robot, self.dt = agent, agent.robot, float(time_step)
+        self.dt = float(time_step)
         self.kin = panda_kinematics()
-        limits = np.asarray(self.robot.get_qlimits(), float).reshape(-1, 9, 2)[0]
-        self.lower, self.upper = limits[:7, 0], limits[:7, 1]   #: (7,) joint limits (rad)
-        self._joints = self.robot.get_active_joints()
         self._arm_target, self._finger_target = READY_Q.copy(), PANDA_MAX_OPENING / 2
         self._finger_force: float | None = None
         self._closing = False
+        self.bind(agent)
+        limits = np.asarray(self.robot.get_qlimits(), float).reshape(-1, 9, 2)[0]
+        self.lower, self.upper = limits[:7, 0], limits[:7, 1]   #: (7,) joint limits (rad)
         self.set_arm_q(self.arm_q())            # hold the joints the environment started them at
         self.set_finger_width(self.finger_width())
+
+    def bind(self, agent) -> None:
+        """Drive ``agent`` (the same robot in a rebuilt scene), keeping the drive targets and force set so far."""
+        self.agent, self.robot = agent, agent.robot
+        self._joints = self.robot.get_active_joints()
+        if self._finger_force is not None:
+            self._set_finger_force(self._finger_force)
+            self._send()
 
     # ------------------------------------------------------------------ state
     def _q(self) -> np.ndarray:
@@ -120,9 +128,7 @@ class ManiSkillPanda:
         execution calls it once per step); once a finger lags its target by STALL_LAG (the part blocks
         it), the targets jump past the closed stop, so that the squeeze is ``force`` at once."""
         if force != self._finger_force:
-            for j in self._joints[7:9]:
-                j.set_drive_properties(stiffness=FINGER_STIFFNESS, damping=FINGER_DAMPING, force_limit=float(force))
-            self._finger_force = force
+            self._set_finger_force(force)
         if width is not None:
             self._finger_target, self._closing = float(np.clip(width, 0.0, PANDA_MAX_OPENING)) / 2.0, False
         else:
@@ -133,6 +139,11 @@ class ManiSkillPanda:
                 target = -PANDA_MAX_OPENING / 2
             self._finger_target, self._closing = max(target, -PANDA_MAX_OPENING / 2), True
         self._send()
+
+    def _set_finger_force(self, force: float) -> None:
+        for j in self._joints[7:9]:
+            j.set_drive_properties(stiffness=FINGER_STIFFNESS, damping=FINGER_DAMPING, force_limit=float(force))
+        self._finger_force = force
 
     # ------------------------------------------------------------------ kinematics
     def link_pose(self, link: int = HAND_LINK) -> np.ndarray:

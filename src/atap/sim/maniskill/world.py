@@ -65,21 +65,35 @@ class ManiSkillWorld(ArmWorld):
         self._models = {o.body_id: o.model for o in spec.objects}
         self.labels = {self.table_id: "table", self.robot_id: "robot", **{o.body_id: o.model.category for o in spec.objects}}
         self._mesh_dir = tempfile.mkdtemp(prefix="atap-maniskill-")
+        self._mesh_files = self._write_meshes(spec)
+        self.env, self.panda = None, None
+        self._build()
+        self._states: dict[int, bytes] = {}
+
+    def _build(self) -> None:
+        """(Re)build the ManiSkill3 environment from the spec; the panda keeps its drive targets."""
+        cfg = self.cfg
         freq = int(round(1.0 / cfg.time_step))
+        if self.env is not None:
+            self.env.close()
         try:
             self.env = AtapTabletopEnv(obs_mode="none", sim_backend="physx_cpu", render_backend=cfg.render_device,
-                                       control_mode="pd_joint_pos", spec=spec, world_cfg=cfg,
-                                       mesh_files=self._write_meshes(spec),
+                                       control_mode="pd_joint_pos", spec=self.spec, world_cfg=cfg,
+                                       mesh_files=self._mesh_files,
                                        sim_config=dict(sim_freq=freq, control_freq=freq,
                                                        scene_config=dict(gravity=[0.0, 0.0, cfg.gravity])))
             self.env.reset(seed=0)
+            self.env.agent.robot.set_root_pose(sapien.Pose())
             _keep_renderer_alive(self.env._render_device)
         except RuntimeError as exc:
             shutil.rmtree(self._mesh_dir, ignore_errors=True)
             raise vulkan_error(exc) from exc
         self.scene = self.env.scene
         self.px = self.scene.px
-        self.panda = ManiSkillPanda(self.env.agent, cfg.time_step)   # at the spec's joints (the env's episode start)
+        if self.panda is None:
+            self.panda = ManiSkillPanda(self.env.agent, cfg.time_step)   # at the spec's joints (the env's episode start)
+        else:
+            self.panda.bind(self.env.agent)
         self._actors = dict(self.env.actors)
         self._entity_body = {a._objs[0]: b for b, a in self._actors.items()}
         self._entity_body[self.env.table._objs[0]] = self.table_id
@@ -89,8 +103,24 @@ class ManiSkillWorld(ArmWorld):
         for link in self.env.agent.robot.get_links():
             self._link_of[link._objs[0].entity] = LINK_INDEX.get(link.name, -2)
             self._seg_body[int(link.per_scene_id[0])] = self.robot_id
-        self._states: dict[int, bytes] = {}
+        self._history = False
 
+    def _fresh_physics(self) -> None:
+        """Give the current state a PhysX scene with no history: rebuilt, with the state unpacked into it.
+
+        pack() leaves out PhysX's contact caches and solver warm starts, so after an unpack (a snapshot
+        restored, a collision probe) the same state stepped twice can evolve differently, and a grasp on
+        a thin part can hold in one run and slip in the next. A rebuilt scene steps the same state the
+        same way every time (bit for bit). Costs about a second; :meth:`step` calls it only after an unpack."""
+        state = self.px.pack()
+        self._build()
+        self._unpack(state)
+
+    def _unpack(self, state: bytes) -> None:
+        """Unpack a PhysX state and put the arm's fixed base back at the origin: each pack/unpack round trip
+        moves the base by ~1e-8 m (float32), and grasps on thin parts amplify that into another outcome."""
+        self.px.unpack(state)
+        self.env.agent.robot.set_root_pose(sapien.Pose())
     def _write_meshes(self, spec: SceneSpec) -> dict:
         """body id -> ([convex piece .obj], visual .obj) under the world's temporary mesh directory."""
         files = {}
@@ -132,13 +162,16 @@ class ManiSkillWorld(ArmWorld):
         self._require_object(body_id)
         actor = self._actors[body_id]
         actor.set_pose(sapien_pose(check_transform(T_world_obj, "T_world_obj")))
+        self._history = True            # its contact caches are stale
         if not self.is_fixed(body_id):
             actor.set_linear_velocity(torch.zeros(1, 3))
             actor.set_angular_velocity(torch.zeros(1, 3))
 
     # ------------------------------------------------------------------ physics
     def step(self, n: int = 1) -> None:
-        """Advance the simulation by n fixed time steps."""
+        """Advance the simulation by n fixed time steps (from a history-free PhysX scene after an unpack)."""
+        if self._history:
+            self._fresh_physics()
         for _ in range(int(n)):
             self.px.step()
 
@@ -147,6 +180,8 @@ class ManiSkillWorld(ArmWorld):
         """Step until every free object is slower than lin_tol (m/s) and ang_tol (rad/s) for
         ``quiet_steps`` steps, or max_steps; returns steps taken."""
         self.panda.command_arm(self.panda.arm_q())
+        if self._history:
+            self._fresh_physics()
         free = [self._actors[b] for b in self._models if not self.is_fixed(b)]
         quiet = 0
         for k in range(1, int(max_steps) + 1):
@@ -165,7 +200,8 @@ class ManiSkillWorld(ArmWorld):
 
     def restore_state(self, state_id: int) -> None:
         """Return to a :meth:`save_state` snapshot; the drives then hold the restored joints."""
-        self.px.unpack(self._states[state_id])
+        self._unpack(self._states[state_id])
+        self._history = True
         self.panda.command_arm(self.panda.arm_q())
         self.panda.command_fingers(width=self.panda.finger_width())
 
@@ -243,7 +279,8 @@ class ManiSkillWorld(ArmWorld):
             self.px.step()
             return self._contacts()
         finally:
-            self.px.unpack(state)
+            self._unpack(state)
+            self._history = True
 
     def robot_penetration(self, body_id: int) -> float:
         """Deepest penetration (m, >= 0) of any robot link into body ``body_id`` at the current joints."""
