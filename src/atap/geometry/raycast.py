@@ -46,8 +46,7 @@ class RayScene:
         """Distance (N,) along unit ``directions`` (N, 3) from ``origins`` (N, 3) to the first hit (inf if none)."""
         if self.n_geometries == 0:
             return np.full(len(origins), np.inf)
-        rays = np.empty((len(origins), 6), np.float32)
-        rays[:, :3], rays[:, 3:] = origins, directions
+        rays = np.concatenate([origins, directions], axis=1).astype(np.float32)
         ans = self._scene.cast_rays(o3d.core.Tensor(rays))
         return ans["t_hit"].numpy().astype(float)
 
