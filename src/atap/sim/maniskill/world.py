@@ -10,7 +10,8 @@ Physics is ManiSkill3's CPU PhysX at the world's time step with ManiSkill3's sol
 position iterations; ``WorldConfig.solver_iterations`` is PyBullet's, docs/maniskill.md says why).
 Camera moves teleport the arm to the IK solution, as in PyBullet. Arm collision checks run PhysX's own
 narrow phase: the state is packed, the arm teleported, one step taken to collect contacts within the
-contact offset, and the state unpacked.
+contact offset, and the state unpacked. Since a PhysX snapshot leaves out contact caches and warm starts,
+the first real step after any unpack runs in a rebuilt PhysX scene: a state always evolves the same way.
 """
 
 from __future__ import annotations
@@ -121,6 +122,12 @@ class ManiSkillWorld(ArmWorld):
         moves the base by ~1e-8 m (float32), and grasps on thin parts amplify that into another outcome."""
         self.px.unpack(state)
         self.env.agent.robot.set_root_pose(sapien.Pose())
+
+    def _without_history(self) -> None:
+        """:meth:`_fresh_physics` when an unpack or an object teleport came after the last real step."""
+        if self._history:
+            self._fresh_physics()
+
     def _write_meshes(self, spec: SceneSpec) -> dict:
         """body id -> ([convex piece .obj], visual .obj) under the world's temporary mesh directory."""
         files = {}
@@ -170,8 +177,7 @@ class ManiSkillWorld(ArmWorld):
     # ------------------------------------------------------------------ physics
     def step(self, n: int = 1) -> None:
         """Advance the simulation by n fixed time steps (from a history-free PhysX scene after an unpack)."""
-        if self._history:
-            self._fresh_physics()
+        self._without_history()
         for _ in range(int(n)):
             self.px.step()
 
@@ -180,8 +186,7 @@ class ManiSkillWorld(ArmWorld):
         """Step until every free object is slower than lin_tol (m/s) and ang_tol (rad/s) for
         ``quiet_steps`` steps, or max_steps; returns steps taken."""
         self.panda.command_arm(self.panda.arm_q())
-        if self._history:
-            self._fresh_physics()
+        self._without_history()
         free = [self._actors[b] for b in self._models if not self.is_fixed(b)]
         quiet = 0
         for k in range(1, int(max_steps) + 1):
