@@ -167,6 +167,8 @@ def test_a_state_evolves_the_same_way_whatever_came_before(both_worlds):
     assert ends[0][0] == ends[1][0] == "ok"
     np.testing.assert_array_equal(ends[0][1], ends[1][1])
     assert ends[0][2] == ends[1][2]
+    seen = ms.observe()                                       # the rebuilt scenes' camera still renders
+    assert np.isfinite(seen.depth).mean() > 0.9 and (seen.sim.segmentation == t).any()
 
 
 @needs_maniskill
