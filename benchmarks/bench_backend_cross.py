@@ -79,8 +79,8 @@ def main() -> None:
     records = []
     with open(args.out, "a") as out:
         for (task, seed), grasps in scenes.items():
+            sim = SimConfig.from_dict(next(iter(grasps.values()))[2])
             for backend in grasps:
-                sim = SimConfig.from_dict(next(iter(grasps.values()))[2])
                 world, scene = sample_scene(task, seed, replace(sim.world, backend=backend), sim.scene,
                                             exec_cfg=sim.execution, cache_dir=args.scene_cache)
                 try:

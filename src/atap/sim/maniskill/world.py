@@ -116,12 +116,15 @@ class ManiSkillWorld(ArmWorld):
         state = self.px.pack()
         self._build()
         self._unpack(state)
+        self._history = False
 
     def _unpack(self, state: bytes) -> None:
         """Unpack a PhysX state and put the arm's fixed base back at the origin: each pack/unpack round trip
-        moves the base by ~1e-8 m (float32), and grasps on thin parts amplify that into another outcome."""
+        moves the base by ~1e-8 m (float32), and grasps on thin parts amplify that into another outcome.
+        The next real step then runs in a rebuilt scene (:meth:`_without_history`)."""
         self.px.unpack(state)
         self.env.agent.robot.set_root_pose(sapien.Pose())
+        self._history = True
 
     def _without_history(self) -> None:
         """:meth:`_fresh_physics` when an unpack or an object teleport came after the last real step."""
@@ -206,7 +209,6 @@ class ManiSkillWorld(ArmWorld):
     def restore_state(self, state_id: int) -> None:
         """Return to a :meth:`save_state` snapshot; the drives then hold the restored joints."""
         self._unpack(self._states[state_id])
-        self._history = True
         self.panda.command_arm(self.panda.arm_q())
         self.panda.command_fingers(width=self.panda.finger_width())
 
@@ -285,7 +287,6 @@ class ManiSkillWorld(ArmWorld):
             return self._contacts()
         finally:
             self._unpack(state)
-            self._history = True
 
     def robot_penetration(self, body_id: int) -> float:
         """Deepest penetration (m, >= 0) of any robot link into body ``body_id`` at the current joints."""
