@@ -64,11 +64,13 @@ class GeometricSegmenterConfig(DictConfig):
     rail is lower than the knife on it is long, a stand's column taller than what its plate shows. With it,
     ``benchmarks/bench_localisation.py`` on dev 0–99 places one more scissors first mask (seed 15) and
     moves no other (``docs/results/localisation_pedestal_height``)."""
-    merge_gap: float = 0.06
+    merge_gap: float = 0.10
     """First frame: clusters within this distance (m) of the chosen target join it when their union scores
-    higher (a target split by an occluder or a colour edge). 6 cm spans a stand's column between the two
-    pieces of a knife; on dev 0–99 (``benchmarks/bench_localisation.py``) it places 2 more first masks of
-    200 knives and scissors than 3 cm, and loses none."""
+    higher (a target split by an occluder or a colour edge). 10 cm spans a mug's height, between the rim and
+    the base that a stand's plate leaves visible, and a stand's column between the two pieces of a knife. On
+    dev 0–99 (``benchmarks/bench_localisation.py``, ``docs/results/localisation_merge_gap10``) it places one
+    more mug and one more knife first mask than 6 cm and loses none; 6 cm placed 2 more of 200 knives and
+    scissors than 3 cm (``docs/results/localisation_merge_gap``)."""
     max_merges: int = 2
     """At most this many clusters join the first frame's target."""
     merge_seeds: int = 3
