@@ -27,6 +27,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 from atap.geometry.transforms import apply, invert
 from atap.sim.grasp_exec import execute_grasp
@@ -53,8 +54,6 @@ def grip_points(points: np.ndarray, T_base_grasp: np.ndarray, width: float) -> i
 
 def write_grip(scenes: dict, method: str, out_path: str, scene_cache: str | None) -> None:
     """One JSON row per grasp of ``scenes`` (:func:`grasps_by_scene`): its GT grip points (PyBullet world)."""
-    import trimesh
-
     with open(out_path, "a") as out:
         for (task, seed), grasps in scenes.items():
             sim = SimConfig.from_dict(next(iter(grasps.values()))[2])
