@@ -109,15 +109,15 @@ def veil_pixels(depth: np.ndarray, K: np.ndarray, max_incidence_deg: float) -> n
     v, u = np.mgrid[0:h, 0:w]
     z = np.asarray(depth, float)
     P = ((u + 0.5 - K[0, 2]) / K[0, 0] * z, (v + 0.5 - K[1, 2]) / K[1, 1] * z, z)     # x, y, z planes (H, W)
-    pad = [np.pad(c, 1, constant_values=np.nan) for c in P]
+    pad = [np.pad(p, 1, constant_values=np.nan) for p in P]
     norm = np.sqrt(P[0] * P[0] + P[1] * P[1] + P[2] * P[2])
-    ray = [c / norm for c in P]
+    ray = [p / norm for p in P]
     cos_min = np.cos(np.deg2rad(max_incidence_deg))
     best = np.zeros((h, w))
     with np.errstate(invalid="ignore"):
         for du, dv in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-            a = [q[1:1 + h, 1 + du:1 + du + w] - c for q, c in zip(pad, P)]
-            b = [q[1 + dv:1 + dv + h, 1:1 + w] - c for q, c in zip(pad, P)]
+            a = [q[1:1 + h, 1 + du:1 + du + w] - p for q, p in zip(pad, P)]
+            b = [q[1 + dv:1 + dv + h, 1:1 + w] - p for q, p in zip(pad, P)]
             n = (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])    # a × b
             c = (np.abs(n[0] * ray[0] + n[1] * ray[1] + n[2] * ray[2])
                  / np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]))
