@@ -43,6 +43,15 @@ PAD_BOX = {"half_x": 0.00875, "z": (-0.0090, 0.0095), "y_margin": 0.003}
 GRIP_SAMPLES = 20000     #: GT surface samples of the target per scene
 
 
+def build_scene(task: str, seed: int, grasps: dict, backend: str, scene_cache: str | None):
+    """(world, scene, SimConfig): the scene of ``task``/``seed`` in ``backend``, with the rows' sim config
+    (``grasps`` as :func:`grasps_by_scene` gives them)."""
+    sim = SimConfig.from_dict(next(iter(grasps.values()))[2])
+    world, scene = sample_scene(task, seed, replace(sim.world, backend=backend), sim.scene,
+                                exec_cfg=sim.execution, cache_dir=scene_cache)
+    return world, scene, sim
+
+
 def grip_points(points: np.ndarray, T_base_grasp: np.ndarray, width: float) -> int:
     """How many of the points (N, 3), base frame, lie between the pads (:data:`PAD_BOX`) of the grasp."""
     x, y, z = apply(invert(T_base_grasp), points).T
@@ -56,9 +65,7 @@ def write_grip(scenes: dict, method: str, out_path: str, scene_cache: str | None
     """One JSON row per grasp of ``scenes`` (:func:`grasps_by_scene`): its GT grip points (PyBullet world)."""
     with open(out_path, "a") as out:
         for (task, seed), grasps in scenes.items():
-            sim = SimConfig.from_dict(next(iter(grasps.values()))[2])
-            world, scene = sample_scene(task, seed, replace(sim.world, backend="pybullet"), sim.scene,
-                                        exec_cfg=sim.execution, cache_dir=scene_cache)
+            world, scene, _ = build_scene(task, seed, grasps, "pybullet", scene_cache)
             try:
                 mesh = world.model(scene.target_id).mesh
                 P = apply(world.object_pose(scene.target_id), trimesh.sample.sample_surface(mesh, GRIP_SAMPLES, seed=0)[0])
@@ -150,10 +157,8 @@ def main() -> None:
     records = []
     with open(args.out, "a") as out:
         for (task, seed), grasps in scenes.items():
-            sim = SimConfig.from_dict(next(iter(grasps.values()))[2])
             for backend in grasps:
-                world, scene = sample_scene(task, seed, replace(sim.world, backend=backend), sim.scene,
-                                            exec_cfg=sim.execution, cache_dir=args.scene_cache)
+                world, scene, sim = build_scene(task, seed, grasps, backend, args.scene_cache)
                 try:
                     state = world.save_state()
                     for planned, (T, width, _) in grasps.items():
