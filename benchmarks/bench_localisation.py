@@ -11,12 +11,13 @@ IoU only; dev seeds only (it exists to tune the segmenter on dev).
 
 Run: .venv/bin/python benchmarks/bench_localisation.py --tasks knife-cut,scissors-cut --seeds 0-29 \
         --rho-scales 0.1,0.3,1 [--fit-points 0 --fit-starts 0] [--scene-cache DIR] [--set world.noise_scale=2]
-        [--set segmenter.merge_gap=0.05]
+        [--set segmenter.merge_gap=0.05] [--out ious.jsonl]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from collections import defaultdict
 
@@ -69,6 +70,7 @@ def main() -> None:
     ap.add_argument("--fit-starts", type=int, default=None,
                     help="ShapePriorFitScore fit_starts (default: its own; 0: the registration's n_fine)")
     ap.add_argument("--set", dest="overrides", action="append", default=[])
+    ap.add_argument("--out", default=None, help="also write one JSON line per (task, seed, rho_scale) with its IoU")
     args = ap.parse_args()
     cfg, sim = load_study_config(None, args.overrides)
     scales = [float(s) for s in args.rho_scales.split(",")]
@@ -93,6 +95,9 @@ def main() -> None:
                         seconds[task].append(time.perf_counter() - t0)
                     union = int(np.sum(m | gt))
                     ious[(task, s)].append(float(np.sum(m & gt) / union) if union else 0.0)
+                    if args.out:
+                        with open(args.out, "a") as f:
+                            f.write(json.dumps({"task": task, "seed": seed, "rho_scale": s, "iou": ious[(task, s)][-1]}) + "\n")
             finally:
                 world.close()
         for s in scales:

@@ -256,3 +256,72 @@ def test_perception_never_imports_sim():
     for mod in (m, t):
         src = pathlib.Path(mod.__file__).read_text()
         assert "atap.sim" not in src and "from atap import sim" not in src
+
+
+# --- fragments of one object across an occluder -------------------------------------------------
+
+# A 24 cm knife-like bar (2 cm high) under a box held 4-6 cm above its middle 14 cm: from above, the camera
+# sees two 5 cm pieces 14 cm apart (farther than merge_gap), with the gap between them hidden by the box.
+BAR = box_mesh(np.array([0.45, 0.0, 0.01]), np.array([0.24, 0.025, 0.02]))
+LID = box_mesh(np.array([0.45, 0.0, 0.05]), np.array([0.14, 0.08, 0.02]))
+ABOVE = dict(eye=(0.45, 0.0, 0.60), target=(0.45, 0.0, 0.0))
+
+
+def _flat_length(points):
+    """Score: the cluster's length when it is low and flat (the bar or its pieces), else 0."""
+    ext = cluster_extents(points)
+    return float(ext[0]) if np.percentile(points[:, 2], 98) < 0.03 else 0.0
+
+
+def test_hidden_gap_needs_the_gap_hidden():
+    from scipy.spatial import cKDTree
+
+    from atap.perception.fragments import hidden_gap
+
+    pieces = [np.array([[0.36, 0.0, 0.02], [0.37, 0.0, 0.02]]), np.array([[0.53, 0.0, 0.02], [0.54, 0.0, 0.02]])]
+    tree = cKDTree(pieces[1])
+    covered, _ = render([TABLE, BAR, LID], **ABOVE)
+    open_gap, _ = render([TABLE, BAR], **ABOVE)          # the camera sees the bar's middle: not seen through
+    bare, _ = render([TABLE], **ABOVE)                   # only the table in the gap: seen through
+    assert hidden_gap(pieces[0], tree, covered, max_gap=0.3, margin=0.01)
+    assert not hidden_gap(pieces[0], tree, bare, max_gap=0.3, margin=0.01)
+    assert not hidden_gap(pieces[0], tree, open_gap, max_gap=0.3, margin=0.01)   # visible at its own depth
+    assert not hidden_gap(pieces[0], tree, covered, max_gap=0.1, margin=0.01)     # farther than max_gap
+
+
+def test_first_frame_joins_fragments_across_a_hidden_gap():
+    obs, (_, gt_bar, gt_lid) = render([TABLE, BAR, LID], **ABOVE)
+    assert gt_lid.sum() > 0 and gt_bar.sum() > 200
+    seg = GeometricSegmenter(score_fn=_flat_length)
+    assert len(seg.segment(obs).clusters) == 3           # two pieces and the lid
+    assert iou(seg.masks(obs, KNIFE).target, gt_bar) >= 0.9
+    alone = GeometricSegmenter(score_fn=_flat_length, bridge_hidden=False).masks(obs, KNIFE).target
+    assert iou(alone, gt_bar) < 0.6                      # without the bridge, one piece wins
+    # the same two pieces with the table visible between them stay apart
+    apart = [box_mesh(np.array([x, 0.0, 0.01]), np.array([0.05, 0.025, 0.02])) for x in (0.355, 0.545)]
+    obs2, (_, gt_a, gt_b) = render([TABLE, *apart], **ABOVE)
+    target = GeometricSegmenter(score_fn=_flat_length).masks(obs2, KNIFE).target
+    assert max(iou(target, gt_a), iou(target, gt_b)) >= 0.9 and iou(target, gt_a | gt_b) < 0.6
+
+
+class _PieceScore:
+    """Scores the left piece highest (its union with the right piece lower) and registers a model of the whole bar."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def __call__(self, points):
+        return 1.0 if points[:, 0].max() < 0.45 else 0.5
+
+    def model_for(self, points):
+        return self.model
+
+
+def test_first_frame_target_grows_by_the_clusters_its_model_explains():
+    obs, (_, gt_bar, _) = render([TABLE, BAR, LID], **ABOVE)
+    model = trimesh.sample.sample_surface(trimesh.Trimesh(*BAR), 4000, seed=0)[0]
+    grown = GeometricSegmenter(score_fn=_PieceScore(np.asarray(model)), bridge_hidden=False).masks(obs, KNIFE)
+    assert iou(grown.target, gt_bar) >= 0.9              # the right piece lies on the model: it joins
+    assert len(grown.others) == 1                        # the lid stays a non-target
+    alone = GeometricSegmenter(score_fn=_PieceScore(None), bridge_hidden=False).masks(obs, KNIFE)
+    assert iou(alone.target, gt_bar) < 0.6

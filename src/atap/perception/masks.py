@@ -28,18 +28,16 @@ from atap.errors import ConfigError, PerceptionError
 from atap.geometry.planes import ransac_plane
 from atap.geometry.sampling import voxel_keys
 from atap.observation import Observation
+from atap.perception.fragments import merge_candidates
 from atap.perception.frame_points import frame_points
-from atap.perception.rgbd_clustering import color_clusters
+from atap.perception.rgbd_clustering import chromaticity, color_clusters
 from atap.perception.segmenter_config import GeometricSegmenterConfig
-from atap.perception.size_prior import cluster_extents, footprint_axes, size_plausibility
+from atap.perception.sim_masks import SimSegmentationMasks
+from atap.perception.size_prior import SIZE_PRIORS, cluster_extents, footprint_axes, size_plausibility
 from atap.perception.types import SceneMasks, TaskSpec
 
 #: Image area (px, 360x240) in which the pixel counts of GeometricSegmenterConfig are given.
 REFERENCE_PIXELS = 360 * 240
-
-#: Labels that are scene structure, never a target or an occluder object.
-STRUCTURE_LABELS = ("table", "support", "robot", "plane", "floor", "ground")
-
 
 @runtime_checkable
 class MaskProvider(Protocol):
@@ -53,72 +51,6 @@ class MaskProvider(Protocol):
     def masks(self, obs: Observation, task: TaskSpec) -> SceneMasks: ...
 
     def reset(self) -> None: ...
-
-
-# ------------------------------------------------------------------------------------------------
-# Simulator segmentation
-# ------------------------------------------------------------------------------------------------
-
-class SimSegmentationMasks:
-    """Masks from ``obs.sim`` (registry id ``"sim"``): a stand-in for an open-vocabulary detector.
-
-    The target is the body whose label equals ``task.target_category``. With several such bodies,
-    the one covering most pixels in the first frame where any is visible is chosen and then
-    tracked by body id in later frames (until :meth:`reset` or a task with another category).
-    Non-target masks: every other labelled visible body except ``exclude_labels``; unlabelled
-    bodies (not "detected") are ignored. Segmentation values with PyBullet's link bits
-    (id + ((link + 1) << 24)) are decoded to the body id.
-    """
-
-    id = "sim"
-
-    def __init__(self, exclude_labels: tuple[str, ...] | list[str] = STRUCTURE_LABELS) -> None:
-        self.exclude_labels = frozenset(str(x).strip().lower() for x in exclude_labels)
-        self._target_id: int | None = None
-        self._category: str | None = None
-
-    @property
-    def target_id(self) -> int | None:
-        """Body id of the tracked target, or None before it was first seen."""
-        return self._target_id
-
-    def config(self) -> dict:
-        return {"kind": self.id, "exclude_labels": sorted(self.exclude_labels)}
-
-    def reset(self) -> None:
-        """Forget the tracked target (start of an episode)."""
-        self._target_id = None
-        self._category = None
-
-    def masks(self, obs: Observation, task: TaskSpec) -> SceneMasks:
-        """SceneMasks of ``obs`` for ``task``; empty target mask when the target is not visible."""
-        if obs.sim is None:
-            raise PerceptionError(
-                "mask provider 'sim' needs simulator segmentation (obs.sim is None); "
-                "on real data use the 'geometric' mask provider")
-        seg = np.asarray(obs.sim.segmentation)
-        if seg.shape != tuple(np.shape(obs.depth)):
-            raise PerceptionError(f"segmentation shape {seg.shape} differs from depth shape {np.shape(obs.depth)}")
-        seg = np.where(seg >= 0, seg.astype(np.int64) & ((1 << 24) - 1), -1)
-        labels = {int(k): str(v).strip().lower() for k, v in obs.sim.labels.items()}
-        category = task.target_category.strip().lower()
-        if category != self._category:
-            self._target_id, self._category = None, category
-
-        ids, counts = np.unique(seg[seg >= 0], return_counts=True)
-        if self._target_id is None:
-            cand = [(c, i) for i, c in zip(ids.tolist(), counts.tolist()) if labels.get(i) == category]
-            if cand:
-                self._target_id = max(cand, key=lambda ci: (ci[0], -ci[1]))[1]  # most pixels, then lowest id
-        target = seg == self._target_id if self._target_id is not None else np.zeros(seg.shape, bool)
-        others, other_labels = [], []
-        for i in ids.tolist():
-            lab = labels.get(i)
-            if i == self._target_id or lab is None or lab in self.exclude_labels:
-                continue
-            others.append(seg == i)
-            other_labels.append(lab)
-        return SceneMasks(target=target, others=others, other_labels=other_labels)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -204,6 +136,7 @@ class GeometricSegmenter:
         self._last_centroid: np.ndarray | None = None
         self._category: str | None = None
         self._expected: np.ndarray | None = None
+        self._obs: Observation | None = None      # the frame being segmented (its depth tests hidden gaps)
 
     def config(self) -> dict:
         """JSON-able description (for results rows)."""
@@ -319,23 +252,24 @@ class GeometricSegmenter:
 
     def _choose(self, clusters: list[Cluster], task: TaskSpec, plane) -> tuple[list[int], float]:
         """The first frame's target: each of the ``merge_seeds`` best-scoring clusters is greedily joined by
-        neighbours (within ``merge_gap``) while the union scores higher (a target split by an occluder or a
-        colour edge); the best union wins. Returns (cluster indices, score)."""
+        neighbours (within ``merge_gap``, or across a gap hidden from the camera: ``bridge_hidden``) while the
+        union scores higher (a target split by an occluder or a colour edge); the best union wins. Returns
+        (cluster indices, score)."""
         scores = np.array([self._score(c, task, plane) for c in clusters])
         order = np.argsort(-scores, kind="stable")          # the first (largest) cluster wins ties
         if scores[order[0]] <= 0:
             return [int(order[0])], float(scores[order[0]])
         trees = [cKDTree(c.points) for c in clusters]
+        p = self.params
+        bridge = SIZE_PRIORS.get(task.target_category, SIZE_PRIORS["*"])[0][1] if p.bridge_hidden else None
         results = []
-        for seed in order[:self.params.merge_seeds]:
+        for seed in order[:p.merge_seeds]:
             if scores[seed] <= 0:
                 break
             chosen, best = [int(seed)], float(scores[seed])
-            for _ in range(self.params.max_merges):
+            for _ in range(p.max_merges):
                 union = self._union([clusters[i] for i in chosen])
-                gap = self.params.merge_gap
-                near = [j for j in range(len(clusters)) if j not in chosen
-                        and trees[j].query(union.points, distance_upper_bound=gap)[0].min() <= gap]
+                near = merge_candidates(union.points, trees, chosen, p.merge_gap, bridge, self._obs, p.bridge_margin)
                 trial = max(((self._score(self._union([union, clusters[j]]), task, plane), j) for j in near),
                             default=(-1.0, -1))
                 if trial[0] <= best:
@@ -353,12 +287,27 @@ class GeometricSegmenter:
         pix = None if any(c.pixels is None for c in parts) else np.concatenate([c.pixels for c in parts])
         return Cluster(mask=mask, points=pts, centroid=pts.mean(axis=0), pixels=pix)
 
-    def _on_model(self, clusters: list[Cluster]) -> list[int]:
-        """Indices of the clusters with >= hint_share of their points within hint_radius of the model."""
-        tree = cKDTree(self._expected)
+    def _on_model(self, clusters: list[Cluster], model: np.ndarray) -> list[int]:
+        """Indices of the clusters with >= hint_share of their points within hint_radius of ``model`` (M, 3)."""
+        tree = cKDTree(model)
         p = self.params
         return [i for i, c in enumerate(clusters)
                 if np.mean(tree.query(c.points, distance_upper_bound=p.hint_radius)[0] <= p.hint_radius) >= p.hint_share]
+
+    def _fragments(self, clusters: list[Cluster], chosen: list[int], target: Cluster, model: np.ndarray) -> list[int]:
+        """The other clusters of the target's colour (chromaticities within ``max_chroma``) that lie on its
+        registered ``model`` (M, 3) (:meth:`_on_model`): its pieces an occluder split off. A support of
+        another colour under it (a rail beside a scissors' loops) lies on the model too, and stays apart."""
+        if self.params.max_chroma is None or target.pixels is None:
+            return []
+        rgb = np.asarray(self._obs.rgb, float)
+
+        def chroma(c: Cluster) -> np.ndarray:
+            return chromaticity(rgb[c.pixels[:, 0], c.pixels[:, 1]].mean(axis=0, keepdims=True))[0]
+
+        ref = chroma(target)
+        return [i for i in self._on_model(clusters, model) if i not in chosen and clusters[i].pixels is not None
+                and np.linalg.norm(chroma(clusters[i]) - ref) <= self.params.max_chroma]
 
     def _fitted_model(self, target: Cluster) -> np.ndarray | None:
         """The first frame's model of the chosen target: the score's registered completion, when it keeps one."""
@@ -445,7 +394,7 @@ class GeometricSegmenter:
             self._last_centroid, self._category = None, task.target_category
         target_idx, notes = None, []
         tracking = self._last_centroid is not None and self.params.track_radius is not None
-        on_model = self._on_model(seg.clusters) if self._expected is not None and seg.clusters else []
+        on_model = self._on_model(seg.clusters, self._expected) if self._expected is not None and seg.clusters else []
         if on_model:
             target_idx = on_model
         elif tracking and seg.clusters:
@@ -463,7 +412,8 @@ class GeometricSegmenter:
             union = self._union([seg.clusters[i] for i in chosen])
             model = self._expected if self._expected is not None else self._fitted_model(union)
             if model is not None:
-                union = self._off_model_base(union, model)
+                chosen += self._fragments(seg.clusters, chosen, union, model)
+                union = self._off_model_base(self._union([seg.clusters[i] for i in chosen]), model)
             target, self._last_centroid = union.mask, union.centroid
         others = [c.mask for i, c in enumerate(seg.clusters) if i not in chosen]
         labels = [f"cluster-{i}" for i in range(len(seg.clusters)) if i not in chosen]

@@ -71,6 +71,14 @@ class GeometricSegmenterConfig(DictConfig):
     dev 0–99 (``benchmarks/bench_localisation.py``, ``docs/results/localisation_merge_gap10``) it places one
     more mug and one more knife first mask than 6 cm and loses none; 6 cm placed 2 more of 200 knives and
     scissors than 3 cm (``docs/results/localisation_merge_gap``)."""
+    bridge_hidden: bool = True
+    """First frame: a cluster farther than ``merge_gap`` from the target, up to the category's longest
+    plausible length (:data:`~atap.perception.size_prior.SIZE_PRIORS`), may join it too when the gap between
+    them is hidden from the camera (:func:`~atap.perception.fragments.hidden_gap`): a knife whose middle a box
+    hides shows as a handle and a tip 12-18 cm apart."""
+    bridge_margin: float = 0.01
+    """Depth margin (m) of the hidden-gap test: a gap sample hides behind a surface nearer by more than this
+    and is seen through when farther; 1 cm is above 3 sigma of the sensor profiles' depth noise at 1 m."""
     max_merges: int = 2
     """At most this many clusters join the first frame's target."""
     merge_seeds: int = 3
@@ -86,7 +94,7 @@ class GeometricSegmenterConfig(DictConfig):
 
     def __post_init__(self) -> None:
         for name in ("voxel_size", "plane_distance", "table_margin", "cluster_eps", "max_height", "hint_radius",
-                     "hint_share", "merge_gap", "base_margin", "pedestal_share", "pedestal_ratio",
+                     "hint_share", "merge_gap", "bridge_margin", "base_margin", "pedestal_share", "pedestal_ratio",
                      "pedestal_inset", "pedestal_height_ratio"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"GeometricSegmenterConfig.{name} must be > 0, got {getattr(self, name)}")
