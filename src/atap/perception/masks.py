@@ -39,6 +39,7 @@ from atap.perception.types import SceneMasks, TaskSpec
 #: Image area (px, 360x240) in which the pixel counts of GeometricSegmenterConfig are given.
 REFERENCE_PIXELS = 360 * 240
 
+
 @runtime_checkable
 class MaskProvider(Protocol):
     """Target / non-target masks of one frame for ``task.target_category``.
