@@ -413,7 +413,8 @@ class GeometricSegmenter:
             union = self._union([seg.clusters[i] for i in chosen])
             model = self._expected if self._expected is not None else self._fitted_model(union)
             if model is not None:
-                chosen += self._fragments(seg.clusters, chosen, union, model)
+                if self._expected is None:      # a fitted model: the first frame's other fragments join
+                    chosen += self._fragments(seg.clusters, chosen, union, model)
                 union = self._off_model_base(self._union([seg.clusters[i] for i in chosen]), model)
             target, self._last_centroid = union.mask, union.centroid
         others = [c.mask for i, c in enumerate(seg.clusters) if i not in chosen]
