@@ -77,8 +77,9 @@ class GeometricSegmenterConfig(DictConfig):
     them is hidden from the camera (:func:`~atap.perception.fragments.hidden_gap`): a knife whose middle a box
     hides shows as a handle and a tip 12-18 cm apart."""
     bridge_margin: float = 0.01
-    """Depth margin (m) of the hidden-gap test: a gap sample hides behind a surface nearer by more than this
-    and is seen through when farther; 1 cm is above 3 sigma of the sensor profiles' depth noise at 1 m."""
+    """Depth margin (m) of the hidden-gap test: a gap sample is hidden when the measured surface on its pixel
+    lies more than this in front of it, and seen through when it lies more than this behind it; 1 cm is
+    above 3 sigma of the sensor profiles' depth noise at 1 m."""
     max_merges: int = 2
     """At most this many clusters join the first frame's target."""
     merge_seeds: int = 3
