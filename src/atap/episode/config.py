@@ -8,6 +8,7 @@ from dataclasses import dataclass, field, replace
 from atap.config_io import DictConfig, apply_overrides, dict_hash, read_yaml_mapping
 from atap.errors import ConfigError
 from atap.grasping.config import AntipodalConfig, RankingConfig, SingleViewConfig
+from atap.grasping.gripper import HANDS
 from atap.perception.config import PerceptionConfig
 from atap.perception.segmenter_config import GeometricSegmenterConfig
 from atap.planning.baselines import GroundingConfig
@@ -61,6 +62,11 @@ class ATAPConfig(DictConfig):
     or "contact-graspnet" (extra ``cgn``, by ``grasp_generator_options``)."""
     grasp_generator_options: dict = field(default_factory=dict)
     """Keyword config of a non-antipodal grasp generator (e.g. ContactGraspNetConfig fields)."""
+    hand: str = "auto"
+    """The gripper the grasps are planned for (``atap.grasping.gripper.HANDS``): "panda" (pybullet_data's
+    Panda finger hull: the whole finger touches) or "panda_v2" (ManiSkill3's: only the rubber tips touch).
+    "auto" takes the simulated world's own hand (PyBullet "panda", ManiSkill3 "panda_v2"), and "panda"
+    outside a simulated world; on a real robot, name its hand."""
     grasp_completion_radius: float = 0.02
     """Imagination in the grasp: the best hypothesis' registered completion points within this
     distance (m) of the affordance used for grasping join the grasp cloud as imagined surface (0
@@ -107,6 +113,11 @@ class ATAPConfig(DictConfig):
     seed: int = 0
     """Seed of the session's numpy Generator (grasp sampling)."""
 
+    @property
+    def planned_hand(self) -> str:
+        """The hand model's name the grasps are planned for: ``hand``, "auto" (no world named one) as "panda"."""
+        return "panda" if self.hand == "auto" else self.hand
+
     def __post_init__(self) -> None:
         if self.feasibility not in ("perceived", "gt"):
             raise ConfigError(f"ATAPConfig.feasibility={self.feasibility!r}: choose 'perceived' or 'gt'")
@@ -123,6 +134,8 @@ class ATAPConfig(DictConfig):
             raise ConfigError(f"ATAPConfig.grasp_generator_options is for the other generators; "
                               f"{self.grasp_generator!r} is configured by the {section!r} section "
                               f"(e.g. --set {section}.<field>=...)")
+        if self.hand != "auto" and self.hand not in HANDS:
+            raise ConfigError(f"ATAPConfig.hand={self.hand!r}: choose 'auto' or one of {sorted(HANDS)}")
         if not (isinstance(self.grasp_aware_top, int) and self.grasp_aware_top >= 1):
             raise ConfigError(f"ATAPConfig.grasp_aware_top={self.grasp_aware_top!r}: must be an int >= 1")
         for name in ("grasp_completion_radius", "grasp_completion_gap", "scene_crop", "hypothesis_grasp_beta",

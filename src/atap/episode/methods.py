@@ -191,13 +191,17 @@ def describe_method(method: str, config: ATAPConfig | None = None) -> dict:
 def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
     """The ATAP factory of ``method`` for a simulated world. Robot model: the perceived-scene checker
     for non-oracle methods when ``config.feasibility == "perceived"`` (default), else the sim Panda
-    with its true bodies (always for the oracle bounds). Non-oracle builders get ground-truth guards
+    with its true bodies (always for the oracle bounds). ``config.hand="auto"`` becomes the backend's hand
+    (:data:`atap.sim.backends.BACKEND_HANDS`). Non-oracle builders get ground-truth guards
     (:mod:`atap.episode.gt_guard`) in place of ``world`` and ``scene``."""
     from atap.episode.robots import SimRobot
+    from atap.sim.backends import BACKEND_HANDS
 
     from atap.episode.gt_guard import guarded
 
     _check(method)
+    if config.hand == "auto" and world is not None:      # plan for the simulated robot's own hand
+        config = config.replace(hand=BACKEND_HANDS[world.cfg.backend])
     if config.feasibility == "perceived" and method not in ORACLE_METHODS:
         robot = perceived_checker(config.feasibility_open_margin)
     else:       # the GT checker: an oracle bound's, or a non-oracle method's named option feasibility="gt"

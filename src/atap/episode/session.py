@@ -27,6 +27,7 @@ from atap.episode.snapshot import (SNAPSHOT_TOP_GRASPS, GraspSnapshot, Observer,
                                    view_scores)
 from atap.errors import AtapError, ConfigError, EmptyMaskError, InvalidObservationError, PerceptionError
 from atap.geometry.sampling import voxel_downsample
+from atap.grasping.gripper import HANDS
 from atap.grasping.hypotheses import hypothesis_grasp_quality
 from atap.grasping.ranking import rank_grasps_with_info
 from atap.grasping.registry import make_grasp_generator
@@ -67,11 +68,11 @@ class AnyPose:
 
 
 def grasp_generator_for(config: ATAPConfig):
-    """The grasp generator ``config`` names, with its own config section (single_view / antipodal) or
-    ``grasp_generator_options`` for the others."""
+    """The grasp generator ``config`` names, for its hand, with its own config section (single_view /
+    antipodal) or ``grasp_generator_options`` for the others."""
     own = {"antipodal": config.antipodal, "single-view": config.single_view}.get(config.grasp_generator)
     options = own.to_dict() if own is not None else dict(config.grasp_generator_options)
-    return make_grasp_generator(config.grasp_generator, **options)
+    return make_grasp_generator(config.grasp_generator, config.planned_hand, **options)
 
 
 def check_setup(config: ATAPConfig) -> None:
@@ -391,7 +392,8 @@ class Session:
             rec.notes.append("fallback: a hypothesis has no completion normals; its q_k scores collision and "
                              "support only")
         qH, q = hypothesis_grasp_quality(cands, [h.points for h in state.hypotheses], state.weights,
-                                         beta=self.config.hypothesis_grasp_beta, normals=normals,
+                                         beta=self.config.hypothesis_grasp_beta, hand=HANDS[self.config.planned_hand],
+                                         normals=normals,
                                          contact_band=self.config.single_view.contact_band)
         rec.notes.append(f"grasp quality across {len(state.hypotheses)} hypotheses: median q_H {np.median(qH):.2f}")
         return [replace(c, quality=float(np.clip((1 - lam) * c.quality + lam * qh, 0.0, 1.0)),

@@ -258,7 +258,7 @@ class AntipodalGraspGenerator:
         x = np.abs(ca * v - sa * u)
         z = ca * u + sa * v + depth
         hw = (width / 2.0).astype(np.float32)[:, None]
-        L, tip = g.finger_length, g.tip_extension
+        L, tip = g.contact_depth, g.tip_extension
         finger, palm = hand_collision(x, ay, z, hw, g, pad, cfg.approach_clearance)
         free = ~(finger | palm).any(axis=1)
         xt, zt, ayt = x[:, :n_target], z[:, :n_target], ay[:, :n_target]

@@ -4,19 +4,25 @@ Grasp frame (:mod:`atap.robot`): origin between the fingertip pads, +z approach,
 axis, +x = y × z. With opening ``w`` the model is
 
 * two fingers, ``finger_width`` (x) × ``finger_thickness`` (y), spanning
-  z ∈ [-finger_length, tip_extension], with inner faces at y = ±w/2;
+  z ∈ [-contact_depth, tip_extension], with inner faces at y = ±w/2;
 * the finger bases: the first ``finger_base_length`` of each finger (from z = -finger_length) is
-  ``finger_base_thickness`` thick along y (the URDF finger hull widens there);
+  ``finger_base_thickness`` thick along y (the URDF finger hull widens there), its inner face set
+  back by ``base_recess`` from the opening;
 * the palm (hand body, finger housings), ``palm_extent`` = (x, y, z), from ``palm_start`` behind
   the origin back along -z (plus an optional swept pre-grasp ``approach_clearance`` further back);
 * the closing region between the fingers: |x| ≤ finger_width/2, |y| < w/2,
-  z ∈ [-finger_length, tip_extension]: points there are expected (the grasped object).
+  z ∈ [-contact_depth, tip_extension]: points there are expected (the grasped object), and only
+  there do the fingers touch it.
 
 The numbers cover the collision meshes of the PyBullet Panda URDF (``franka_panda/meshes/collision``
 ``hand.obj``, ``finger.obj``) placed by its joints: the hand hull reaches 3.74 cm behind the
 fingertip centre, 7.6 mm in front of the finger base, over its whole 20.8 cm width; the finger hull
 is 2.5 cm thick over its first 2.5 cm and 1.4 cm at the pad (``tests/test_antipodal.py`` checks the
 model against the meshes). The wrist camera is not modelled.
+
+:data:`PANDA_V2_HAND` is ManiSkill3's Panda (``panda_v2.urdf``, the same hand with other finger
+collision boxes): the fingers touch only with their 18.5 mm rubber tips, and the finger behind a
+tip stands at least 7 mm back from the opening. :data:`HANDS` names both (``ATAPConfig.hand``).
 """
 
 from __future__ import annotations
@@ -44,6 +50,13 @@ class PandaHandGeometry:
     """Finger extent along y outside the opening over its base (the hull's 2.6 cm)."""
     finger_base_length: float = 0.026
     """Length (m) of the thick finger base, from z = -finger_length toward the tip."""
+    base_recess: float = 0.0
+    """How far (m) the finger base's inner face stands back along y from the pad's (0: flush)."""
+    finger_base_width: float | None = None
+    """Finger base extent along x (None: ``finger_width``)."""
+    contact_depth: float = PANDA_FINGER_LENGTH
+    """Finger extent (m) behind the frame origin, along -z, that touches a grasped part: the whole
+    finger for pybullet_data's hull, the rubber tip for panda_v2."""
     palm_start: float = 0.037
     """Distance behind the frame origin (along -z) where the hand body begins."""
     palm_extent: tuple[float, float, float] = (0.064, 0.21, 0.093)
@@ -51,6 +64,18 @@ class PandaHandGeometry:
 
 
 PANDA_HAND = PandaHandGeometry()
+
+#: ManiSkill3's ``panda_v2.urdf`` fingers in the grasp frame (its ``panda_hand_tcp``, 10.34 cm from the
+#: hand; the finger frames 4.5 cm behind it): the rubber tip box (17.5 × 15.2 × 18.5 mm, inner face at
+#: the opening) spans z ∈ [-9.0, 9.5] mm; behind it the diagonal finger (inner face 7.0 mm back) and the
+#: screw mount (22 mm wide) reach 26 mm out. The hand body is the PyBullet model's
+#: (``tests/test_antipodal.py`` checks both against the URDF).
+PANDA_V2_HAND = PandaHandGeometry(finger_width=0.0175, finger_thickness=0.0152, tip_extension=0.0095,
+                                  finger_base_thickness=0.026, finger_base_length=PANDA_FINGER_LENGTH - 0.009,
+                                  base_recess=0.0065, finger_base_width=0.022, contact_depth=0.009)
+
+#: Hand models by name (``ATAPConfig.hand``): "panda" (pybullet_data's finger hull), "panda_v2" (ManiSkill3's).
+HANDS: dict[str, PandaHandGeometry] = {"panda": PANDA_HAND, "panda_v2": PANDA_V2_HAND}
 
 
 def _as_batch(T_base_grasp: np.ndarray, width) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -67,10 +92,11 @@ def _box_bounds(half_width, geometry: PandaHandGeometry, padding: float, approac
     broadcastable to ``half_width`` (w/2, any shape). The one definition of the hand model."""
     g, pad, hw = geometry, padding, half_width
     fx, z_lo = g.finger_width / 2 + pad, -g.finger_length - pad
+    bx = (g.finger_width if g.finger_base_width is None else g.finger_base_width) / 2 + pad
     px, py = g.palm_extent[0] / 2 + pad, g.palm_extent[1] / 2 + pad
-    return {"finger": ((-fx, hw - pad, z_lo), (fx, hw + g.finger_thickness + pad, g.tip_extension + pad)),
-            "base": ((-fx, hw - pad, z_lo),
-                     (fx, hw + g.finger_base_thickness + pad, -g.finger_length + g.finger_base_length + pad)),
+    return {"finger": ((-fx, hw - pad, -g.contact_depth - pad), (fx, hw + g.finger_thickness + pad, g.tip_extension + pad)),
+            "base": ((-bx, hw + g.base_recess - pad, z_lo),
+                     (bx, hw + g.finger_base_thickness + pad, -g.finger_length + g.finger_base_length + pad)),
             "palm": ((-px, -py, -g.palm_start - g.palm_extent[2] - approach_clearance - pad),
                      (px, py, -g.palm_start + pad))}
 
@@ -154,7 +180,7 @@ def points_in_gripper(points: np.ndarray, T_base_grasp: np.ndarray, width,
     g = geometry
     wg = w[:, None]
     fingers, palm = hand_collision(x, y, z, wg / 2, g, padding, approach_clearance)
-    closing = (np.abs(x) <= g.finger_width / 2) & (np.abs(y) < wg / 2) & (z >= -g.finger_length) & (z <= g.tip_extension)
+    closing = (np.abs(x) <= g.finger_width / 2) & (np.abs(y) < wg / 2) & (z >= -g.contact_depth) & (z <= g.tip_extension)
     out = {"left_finger": fingers & (y <= 0), "right_finger": fingers & (y > 0), "fingers": fingers, "palm": palm,
            "collision": fingers | palm, "closing": closing}
     if single:

@@ -5,27 +5,28 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from atap.errors import ConfigError
+from atap.grasping.gripper import HANDS, PandaHandGeometry
 from atap.grasping.types import GraspGenerator
 
 
-def _make_antipodal(**cfg: Any) -> GraspGenerator:
+def _make_antipodal(hand: PandaHandGeometry, **cfg: Any) -> GraspGenerator:
     from atap.grasping.antipodal import AntipodalGraspGenerator
     from atap.grasping.config import AntipodalConfig
 
-    return AntipodalGraspGenerator(AntipodalConfig.from_dict(cfg))
+    return AntipodalGraspGenerator(AntipodalConfig.from_dict(cfg), hand)
 
 
-def _make_single_view(**cfg: Any) -> GraspGenerator:
+def _make_single_view(hand: PandaHandGeometry, **cfg: Any) -> GraspGenerator:
     from atap.grasping.config import SingleViewConfig
     from atap.grasping.single_view import SingleViewGraspGenerator
 
-    return SingleViewGraspGenerator(SingleViewConfig.from_dict(cfg))
+    return SingleViewGraspGenerator(SingleViewConfig.from_dict(cfg), hand)
 
 
-def _make_contact_graspnet(**cfg: Any) -> GraspGenerator:
+def _make_contact_graspnet(hand: PandaHandGeometry, **cfg: Any) -> GraspGenerator:
     from atap.grasping.contact_graspnet import ContactGraspNetConfig, ContactGraspNetGenerator
 
-    return ContactGraspNetGenerator(ContactGraspNetConfig.from_dict(cfg))
+    return ContactGraspNetGenerator(ContactGraspNetConfig.from_dict(cfg), hand)
 
 
 #: Registered grasp generators by string id; factories import their heavy dependencies lazily
@@ -37,13 +38,16 @@ GRASP_GENERATORS: dict[str, Callable[..., GraspGenerator]] = {
 }
 
 
-def make_grasp_generator(kind: str, **cfg: Any) -> GraspGenerator:
-    """Build a registered grasp generator by id with JSON-able config fields as keywords.
+def make_grasp_generator(kind: str, hand: str = "panda", **cfg: Any) -> GraspGenerator:
+    """Build a registered grasp generator by id for the hand model ``hand`` (a name in
+    :data:`atap.grasping.gripper.HANDS`), with JSON-able config fields as keywords.
 
-    Raises ConfigError for an unknown id (listing the known ones) or unknown config fields.
+    Raises ConfigError for an unknown id or hand (listing the known ones) or unknown config fields.
     """
     try:
         factory = GRASP_GENERATORS[kind]
     except KeyError:
         raise ConfigError(f"unknown grasp generator {kind!r}; known ids: {sorted(GRASP_GENERATORS)}") from None
-    return factory(**cfg)
+    if hand not in HANDS:
+        raise ConfigError(f"unknown hand {hand!r}; known hands: {sorted(HANDS)}")
+    return factory(HANDS[hand], **cfg)

@@ -6,8 +6,8 @@ anchored at one observed (or imagined) target point, its *seed* p with outward n
 1. approach a: the inward normal -n (head-on, from the side the camera saw, so from observed-free
    space), and tilts of it by ``tilt_deg`` at 4 azimuths; closing axes b ⊥ a at ``n_closing_angles``
    angles over 180°; the fingertip centre goes ``depths`` past p along a;
-2. cross-section: the target points in the finger slab (|x| ≤ finger_width/2, z within the finger
-   length) are binned along b; the run of occupied bins around p, ended by an empty run of ``gap``,
+2. cross-section: the target points in the finger slab (|x| ≤ finger_width/2, z within the part of
+   the finger that touches, ``contact_depth``) are binned along b; the run of occupied bins around p, ended by an empty run of ``gap``,
    is the part's cross-section [y_lo, y_hi] (a handle's width, a ring's wire). The grasp is centred
    on it, width = y_hi - y_lo + ``width_margin``; the contacts are the run's extreme points;
 3. collision: finger boxes, palm and the swept approach volume (:mod:`atap.grasping.gripper`) must
@@ -310,7 +310,7 @@ class SingleViewGraspGenerator:
         """Per pose (G,): ok (a cross-section the hand can close on), and its bounds lo, hi (m) along the
         closing axis, from the target points Pt (nt, 3) in the finger slab (batched GEMMs)."""
         cfg, hand = self.config, self.hand
-        fw, L, tip = hand.finger_width / 2, hand.finger_length, hand.tip_extension
+        fw, L, tip = hand.finger_width / 2, hand.contact_depth, hand.tip_extension
         half = cfg.max_opening / 2 + cfg.bin_size
         G = len(R)
         sec_ok, sec_lo, sec_hi = np.zeros(G, bool), np.zeros(G), np.zeros(G)
@@ -334,7 +334,7 @@ class SingleViewGraspGenerator:
         run's extreme target points), nsup (target points in the run), ovl (their extent along the
         approach), imag (contacts on imagined points) and anti (q_antipodal). None when none is free."""
         cfg, hand = self.config, self.hand
-        fw, L, tip = hand.finger_width / 2, hand.finger_length, hand.tip_extension
+        fw, L, tip = hand.finger_width / 2, hand.contact_depth, hand.tip_extension
         res = {k: [] for k in ("gsel", "shift", "width", "nsup", "ovl", "c1", "c2", "imag", "anti")}
         step = max(1, cfg.chunk_elements // max(len(C), 1))
         for s0 in range(0, len(live), step):

@@ -14,6 +14,11 @@ from atap.sim.scene_spec import scene_spec
 from atap.sim.scene_types import Scene
 
 
+#: The hand model (``atap.grasping.gripper.HANDS``) of each backend's Panda, which ``ATAPConfig.hand="auto"``
+#: plans for: pybullet_data's ``panda.urdf`` and ManiSkill3's ``panda_v2.urdf``.
+BACKEND_HANDS = {"pybullet": "panda", "maniskill3": "panda_v2"}
+
+
 def check_backend(world_cfg) -> None:
     """Raise MissingDependencyError now, before any episode, when ``world_cfg.backend`` needs an extra
     that is not installed (it names the extra and the system step)."""
