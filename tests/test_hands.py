@@ -18,6 +18,7 @@ from atap.grasping.gripper import HANDS, PANDA_HAND, PANDA_V2_HAND, points_in_gr
 from atap.grasping.registry import make_grasp_generator
 from atap.grasping.single_view import SingleViewGraspGenerator
 from atap.robot import T_HAND_GRASP
+from atap.sim.backends import BACKEND_HANDS
 from synthetic import orbit_pose, render
 from atap.geometry.camera import backproject
 from atap.geometry.transforms import apply, invert
@@ -121,3 +122,19 @@ def test_hand_names_are_checked_and_auto_takes_the_worlds():
         assert HANDS[atap.config.hand] is hand
     assert HANDS[build_method("atap", ATAPConfig(hand="panda"), SimpleNamespace(
         cfg=SimpleNamespace(backend="maniskill3")), None).config.hand] is PANDA_HAND
+
+
+def test_the_perceived_checker_tests_the_planned_hand():
+    """build_method hands the feasibility checker the hand the grasps are planned for: a clutter point
+    just outside the opening behind the tips blocks the PyBullet hand, not panda_v2's."""
+    from atap.episode.methods import build_method
+
+    T = np.eye(4)
+    T[:3, 3] = [0.5, 0.0, 0.2]
+    for backend, blocked in (("pybullet", True), ("maniskill3", False)):
+        world = SimpleNamespace(cfg=SimpleNamespace(backend=backend))
+        checker = build_method("atap", ATAPConfig(), world, None).robot
+        assert checker.hand is HANDS[BACKEND_HANDS[backend]]
+        w = 0.03 + checker.open_margin
+        checker.update_scene(np.zeros((0, 3)), (T[:3, :3] @ [0.0, w / 2 + 0.004, -0.02]) + T[:3, 3][None], ())
+        assert checker._hand_hits(T, 0.03, 0.0) is blocked

@@ -23,6 +23,7 @@ import numpy as np
 from atap.episode.config import ATAPConfig
 from atap.episode.session import ATAP
 from atap.errors import ConfigError
+from atap.grasping.gripper import HANDS, PANDA_HAND, PandaHandGeometry
 from atap.planning.baselines import (FixedViewPlanner, NoActivePlanner, RandomViewPlanner, ReconNBVPlanner,
                                      SemanticNBVPlanner)
 
@@ -203,7 +204,7 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
     if config.hand == "auto" and world is not None:      # plan for the simulated robot's own hand
         config = config.replace(hand=BACKEND_HANDS[world.cfg.backend])
     if config.feasibility == "perceived" and method not in ORACLE_METHODS:
-        robot = perceived_checker(config.feasibility_open_margin)
+        robot = perceived_checker(config.feasibility_open_margin, HANDS[config.planned_hand])
     else:       # the GT checker: an oracle bound's, or a non-oracle method's named option feasibility="gt"
         robot = SimRobot(world, grasp_exclude=(scene.target_id,) if scene is not None else (),
                          open_margin=config.feasibility_open_margin)
@@ -215,12 +216,12 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
 _KINEMATIC = None
 
 
-def perceived_checker(open_margin: float = 0.01):
-    """A PerceivedSceneChecker (hand tested open to width + ``open_margin``) on this process's object-free
-    Panda world (built once per process)."""
+def perceived_checker(open_margin: float = 0.01, hand: PandaHandGeometry = PANDA_HAND):
+    """A PerceivedSceneChecker (``hand`` tested open to width + ``open_margin``) on this process's
+    object-free Panda world (built once per process)."""
     global _KINEMATIC
     from atap.episode.robots import PandaKinematicChecker, PerceivedSceneChecker
 
     if _KINEMATIC is None:
         _KINEMATIC = PandaKinematicChecker()
-    return PerceivedSceneChecker(_KINEMATIC, open_margin=open_margin)
+    return PerceivedSceneChecker(_KINEMATIC, open_margin=open_margin, hand=hand)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from atap.geometry.transforms import invert
-from atap.grasping.gripper import PANDA_HAND, points_in_gripper
+from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, points_in_gripper
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP, ReachResult
 from atap.sim.grasp_exec import check_grasp_motion
 from atap.sim.panda import FINGER_LINKS, HAND_LINK
@@ -132,8 +132,9 @@ class PerceivedSceneChecker:
     def __init__(self, kinematic: PandaKinematicChecker | None = None, padding: float = 0.002,
                  approach_clearance: float = 0.10, open_margin: float = 0.01,
                  wrist_extent: tuple[float, float, float] = (0.10, 0.10, 0.12), arm_voxel: float = 0.01,
-                 self_filter_margin: float = 0.02):
+                 self_filter_margin: float = 0.02, hand: PandaHandGeometry = PANDA_HAND):
         self.kinematic = kinematic if kinematic is not None else PandaKinematicChecker()
+        self.hand = hand
         self.padding, self.approach_clearance, self.open_margin = padding, approach_clearance, open_margin
         self.arm_voxel = arm_voxel
         self.base_envelope = self.kinematic.base_envelope(self_filter_margin)
@@ -162,7 +163,7 @@ class PerceivedSceneChecker:
         if len(points) == 0:
             return False
         loc = (points - T_base_grasp[:3, 3]) @ T_base_grasp[:3, :3]
-        back = PANDA_HAND.palm_start + PANDA_HAND.palm_extent[2]
+        back = self.hand.palm_start + self.hand.palm_extent[2]
         wx, wy, wz = self.wrist_extent
         return bool(np.any((np.abs(loc[:, 0]) <= wx / 2) & (np.abs(loc[:, 1]) <= wy / 2) & (loc[:, 2] <= -back)
                            & (loc[:, 2] >= -back - approach_clearance - wz)))
@@ -173,11 +174,11 @@ class PerceivedSceneChecker:
             return True
         hit = False
         if len(self._obstacles):
-            m = points_in_gripper(self._obstacles, T_base_grasp, opening, padding=self.padding,
+            m = points_in_gripper(self._obstacles, T_base_grasp, opening, self.hand, padding=self.padding,
                                   approach_clearance=approach_clearance)
             hit = bool(m["collision"].any() or m["closing"].any())
         if not hit and len(self._target):
-            m = points_in_gripper(self._target, T_base_grasp, opening, padding=self.padding,
+            m = points_in_gripper(self._target, T_base_grasp, opening, self.hand, padding=self.padding,
                                   approach_clearance=approach_clearance)
             hit = bool(m["collision"].any())
         return hit
