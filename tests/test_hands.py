@@ -12,6 +12,7 @@ import pytest
 import trimesh
 
 from atap.episode.config import ATAPConfig
+from atap.episode.session import grasp_generator_for
 from atap.errors import ConfigError
 from atap.grasping.config import SingleViewConfig
 from atap.grasping.gripper import HANDS, PANDA_HAND, PANDA_V2_HAND, points_in_gripper
@@ -80,6 +81,23 @@ def test_panda_v2_touches_only_with_its_tips():
     assert not points_in_gripper(deep_between, np.eye(4), w, PANDA_V2_HAND)["closing"].any()
     assert points_in_gripper(behind_tip, np.eye(4), w, PANDA_HAND)["collision"].all()
     assert not points_in_gripper(behind_tip, np.eye(4), w, PANDA_V2_HAND)["collision"].any()
+    assert points_in_gripper(deep_between, np.eye(4), w, PANDA_V2_HAND)["between"].all()
+
+
+def test_closing_sweeps_the_recessed_base_not_the_flush_finger():
+    """A finger closing by 6 mm sweeps panda_v2's recessed base over a point 3 mm outside the opening;
+    PyBullet's flush finger model is the same with or without the sweep (its rows do not change)."""
+    w, p = 0.03, np.array([[0.0, 0.03 / 2 + 0.003, -0.02]])
+    assert not points_in_gripper(p, np.eye(4), w, PANDA_V2_HAND)["collision"].any()
+    assert points_in_gripper(p, np.eye(4), w, PANDA_V2_HAND, closing_travel=0.006)["collision"].all()
+    assert _bounds(w, PANDA_HAND, 0.006) == _bounds(w, PANDA_HAND, 0.0)
+
+
+def _bounds(w, hand, travel):
+    from atap.grasping.gripper import _box_bounds
+
+    return {k: tuple(tuple(float(c) for c in corner) for corner in box)
+            for k, box in _box_bounds(w / 2, hand, 0.002, 0.1, travel).items()}
 
 
 def _grasp_z_of_contacts(grasps) -> np.ndarray:
@@ -118,15 +136,16 @@ def test_hand_names_are_checked_and_auto_takes_the_worlds():
     for backend, hand in (("pybullet", PANDA_HAND), ("maniskill3", PANDA_V2_HAND)):
         world = SimpleNamespace(cfg=SimpleNamespace(backend=backend))
         atap = build_method("atap", ATAPConfig(), world, None)
-        assert atap.config.hand != "auto"
         assert HANDS[atap.config.hand] is hand
+        assert grasp_generator_for(atap.config).hand is hand
     assert HANDS[build_method("atap", ATAPConfig(hand="panda"), SimpleNamespace(
         cfg=SimpleNamespace(backend="maniskill3")), None).config.hand] is PANDA_HAND
 
 
 def test_the_perceived_checker_tests_the_planned_hand():
     """build_method hands the feasibility checker the hand the grasps are planned for: a clutter point
-    just outside the opening behind the tips blocks the PyBullet hand, not panda_v2's."""
+    beside the fingertip, 12 mm off the closing plane, blocks PyBullet's 22 mm wide finger, not
+    panda_v2's 17.5 mm tip."""
     from atap.episode.methods import build_method
 
     T = np.eye(4)
@@ -136,5 +155,5 @@ def test_the_perceived_checker_tests_the_planned_hand():
         checker = build_method("atap", ATAPConfig(), world, None).robot
         assert checker.hand is HANDS[BACKEND_HANDS[backend]]
         w = 0.03 + checker.open_margin
-        checker.update_scene(np.zeros((0, 3)), (T[:3, :3] @ [0.0, w / 2 + 0.004, -0.02]) + T[:3, 3][None], ())
+        checker.update_scene(np.zeros((0, 3)), (T[:3, :3] @ [0.012, w / 2 + 0.005, 0.0]) + T[:3, 3][None], ())
         assert checker._hand_hits(T, 0.03, 0.0) is blocked

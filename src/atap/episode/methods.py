@@ -202,6 +202,8 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
 
     _check(method)
     if config.hand == "auto" and world is not None:      # plan for the simulated robot's own hand
+        if world.cfg.backend not in BACKEND_HANDS:
+            raise ConfigError(f"world backend {world.cfg.backend!r} has no hand model; known: {sorted(BACKEND_HANDS)}")
         config = config.replace(hand=BACKEND_HANDS[world.cfg.backend])
     if config.feasibility == "perceived" and method not in ORACLE_METHODS:
         robot = perceived_checker(config.feasibility_open_margin, HANDS[config.planned_hand])

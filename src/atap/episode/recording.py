@@ -130,15 +130,17 @@ def load_recording(path: str | Path) -> tuple[dict, list[Observation], list[np.n
     return meta, frames, labels
 
 
-def robot_for(name: str):
-    """Reachability model by name: "perceived" (kinematic Panda + table, hand collisions with the
-    observed points), "panda" (kinematic Panda + table, no scene objects) or "none"."""
+def robot_for(name: str, hand: str = "panda"):
+    """Reachability model by name: "perceived" (kinematic Panda + table, collisions of the hand model
+    ``hand`` (``atap.grasping.gripper.HANDS``) with the observed points), "panda" (kinematic Panda +
+    table, no scene objects) or "none"."""
     if name == "none":
         return AnyPose()
     if name in ("panda", "perceived"):
         from atap.episode.robots import PandaKinematicChecker, PerceivedSceneChecker
+        from atap.grasping.gripper import HANDS
 
-        return PandaKinematicChecker() if name == "panda" else PerceivedSceneChecker()
+        return PandaKinematicChecker() if name == "panda" else PerceivedSceneChecker(hand=HANDS[hand])
     raise ConfigError(f"unknown robot {name!r}; use 'perceived', 'panda' or 'none'")
 
 
@@ -153,7 +155,8 @@ def plan_from_recording(path: str | Path, robot: str | None = None, observers=()
     provider = RecordedMasks(labels) if all(has_masks) else None
     if provider is None:
         config = config.replace(mask_provider="geometric")
-    atap = ATAP(config, robot=robot_for(robot or meta.get("robot", "perceived")), mask_provider=provider)
+    atap = ATAP(config, robot=robot_for(robot or meta.get("robot", "perceived"), config.planned_hand),
+                mask_provider=provider)
     session = atap.start(meta["instruction"], frames[0])
     for fn in observers:
         session.add_observer(fn)
@@ -208,7 +211,8 @@ def record_episode(task: str, seed: int, out: str | Path, steps: int = 1, robot:
                 return raw[-1]
 
         cam = _Camera()
-        session = ATAP(config, robot=robot_for(robot), mask_provider=_Tap()).start(scene.task.instruction, cam.observe())
+        session = ATAP(config, robot=robot_for(robot, config.planned_hand),
+                       mask_provider=_Tap()).start(scene.task.instruction, cam.observe())
         decision, _ = drive_session(session, cam, max_frames=steps, grasp_if_unreachable=False)
         for i, (obs, m) in enumerate(zip(raw, recorded)):
             step = obs.shape[1] // m.target.shape[1]    # masks of the decimated frame, written at the camera's size

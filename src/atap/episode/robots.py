@@ -175,8 +175,8 @@ class PerceivedSceneChecker:
         hit = False
         if len(self._obstacles):
             m = points_in_gripper(self._obstacles, T_base_grasp, opening, self.hand, padding=self.padding,
-                                  approach_clearance=approach_clearance)
-            hit = bool(m["collision"].any() or m["closing"].any())
+                                  approach_clearance=approach_clearance, closing_travel=opening / 2)
+            hit = bool(m["collision"].any() or m["between"].any())
         if not hit and len(self._target):
             m = points_in_gripper(self._target, T_base_grasp, opening, self.hand, padding=self.padding,
                                   approach_clearance=approach_clearance)

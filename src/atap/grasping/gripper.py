@@ -69,7 +69,7 @@ PANDA_HAND = PandaHandGeometry()
 #: hand; the finger frames 4.5 cm behind it): the rubber tip box (17.5 × 15.2 × 18.5 mm, inner face at
 #: the opening) spans z ∈ [-9.0, 9.5] mm; behind it the diagonal finger (inner face 7.0 mm back) and the
 #: screw mount (22 mm wide) reach 26 mm out. The hand body is the PyBullet model's
-#: (``tests/test_antipodal.py`` checks both against the URDF).
+#: (``tests/test_hands.py`` checks the model against the URDF).
 PANDA_V2_HAND = PandaHandGeometry(finger_width=0.0175, finger_thickness=0.0152, tip_extension=0.0095,
                                   finger_base_thickness=0.026, finger_base_length=PANDA_FINGER_LENGTH - 0.009,
                                   base_recess=0.0065, finger_base_width=0.022, contact_depth=0.009)
@@ -86,16 +86,22 @@ def _as_batch(T_base_grasp: np.ndarray, width) -> tuple[np.ndarray, np.ndarray, 
     return T, w, single
 
 
-def _box_bounds(half_width, geometry: PandaHandGeometry, padding: float, approach_clearance: float) -> dict:
+def _box_bounds(half_width, geometry: PandaHandGeometry, padding: float, approach_clearance: float,
+                closing_travel: float = 0.0) -> dict:
     """The hand as boxes {name: ((x_lo, y_lo, z_lo), (x_hi, y_hi, z_hi))}: "finger" and "base" on the
     +y side (the -y side is their mirror image in y) and "palm"; each bound a float or an array
-    broadcastable to ``half_width`` (w/2, any shape). The one definition of the hand model."""
+    broadcastable to ``half_width`` (w/2, any shape). The one definition of the hand model.
+
+    closing_travel: how far (m) each finger moves in from the opening w/2 while it closes on the part.
+    A recessed base (``base_recess``) is swept that far in, but never inside the opening: between the
+    pads, the caller's cross-section keeps the swept band empty."""
     g, pad, hw = geometry, padding, half_width
+    recess = g.base_recess - min(closing_travel, g.base_recess)
     fx, z_lo = g.finger_width / 2 + pad, -g.finger_length - pad
     bx = (g.finger_width if g.finger_base_width is None else g.finger_base_width) / 2 + pad
     px, py = g.palm_extent[0] / 2 + pad, g.palm_extent[1] / 2 + pad
     return {"finger": ((-fx, hw - pad, -g.contact_depth - pad), (fx, hw + g.finger_thickness + pad, g.tip_extension + pad)),
-            "base": ((-bx, hw + g.base_recess - pad, z_lo),
+            "base": ((-bx, hw + recess - pad, z_lo),
                      (bx, hw + g.finger_base_thickness + pad, -g.finger_length + g.finger_base_length + pad)),
             "palm": ((-px, -py, -g.palm_start - g.palm_extent[2] - approach_clearance - pad),
                      (px, py, -g.palm_start + pad))}
@@ -125,11 +131,12 @@ def hand_boxes(width, geometry: PandaHandGeometry = PANDA_HAND, padding: float =
 
 
 def hand_collision(x: np.ndarray, y: np.ndarray, z: np.ndarray, half_width, geometry: PandaHandGeometry = PANDA_HAND,
-                   padding: float = 0.0, approach_clearance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                   padding: float = 0.0, approach_clearance: float = 0.0, closing_travel: float = 0.0
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """(fingers, palm) bool masks of grasp-frame coordinates x, y, z (any one shape) inside the finger
     boxes (pads and bases, either side) and the palm box of :func:`hand_boxes`; half_width: w/2,
-    broadcastable to that shape."""
-    b = _box_bounds(half_width, geometry, padding, approach_clearance)
+    broadcastable to that shape; closing_travel: see :func:`_box_bounds`."""
+    b = _box_bounds(half_width, geometry, padding, approach_clearance, closing_travel)
     ay = np.abs(y)
 
     def inside(box, yy):
@@ -163,14 +170,16 @@ def hand_min_height(T_base_grasp: np.ndarray, width, geometry: PandaHandGeometry
 
 def points_in_gripper(points: np.ndarray, T_base_grasp: np.ndarray, width,
                       geometry: PandaHandGeometry = PANDA_HAND, padding: float = 0.0,
-                      approach_clearance: float = 0.0) -> dict[str, np.ndarray]:
+                      approach_clearance: float = 0.0, closing_travel: float = 0.0) -> dict[str, np.ndarray]:
     """Which base-frame points (M, 3) fall inside the hand at pose(s) T_base_grasp.
 
     T_base_grasp: (4, 4) or (G, 4, 4); width: opening(s) (m), scalar or (G,).
     Returns boolean masks (M,) — or (G, M) for a batch — keyed "left_finger", "right_finger",
-    "fingers", "palm", "collision" (fingers | palm; boxes inflated by ``padding``) and "closing"
-    (strictly between the finger pads: the expected object region, not a collision).
-    Memory is G·M·3 floats; batch callers chunk G.
+    "fingers", "palm", "collision" (fingers | palm; boxes inflated by ``padding``), "closing"
+    (strictly between the finger pads, over the contact region: the expected object region, not a
+    collision) and "between" (between the fingers over their whole length; "closing" when the whole
+    finger touches).
+    closing_travel: see :func:`_box_bounds`. Memory is G·M·3 floats; batch callers chunk G.
     """
     T, w, single = _as_batch(T_base_grasp, width)
     P = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -179,10 +188,11 @@ def points_in_gripper(points: np.ndarray, T_base_grasp: np.ndarray, width,
     x, y, z = local[..., 0], local[..., 1], local[..., 2]
     g = geometry
     wg = w[:, None]
-    fingers, palm = hand_collision(x, y, z, wg / 2, g, padding, approach_clearance)
-    closing = (np.abs(x) <= g.finger_width / 2) & (np.abs(y) < wg / 2) & (z >= -g.contact_depth) & (z <= g.tip_extension)
+    fingers, palm = hand_collision(x, y, z, wg / 2, g, padding, approach_clearance, closing_travel)
+    between = (np.abs(x) <= g.finger_width / 2) & (np.abs(y) < wg / 2) & (z >= -g.finger_length) & (z <= g.tip_extension)
+    closing = between & (z >= -g.contact_depth)
     out = {"left_finger": fingers & (y <= 0), "right_finger": fingers & (y > 0), "fingers": fingers, "palm": palm,
-           "collision": fingers | palm, "closing": closing}
+           "collision": fingers | palm, "closing": closing, "between": between}
     if single:
         out = {k: v[0] for k, v in out.items()}
     return out

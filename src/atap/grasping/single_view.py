@@ -343,7 +343,8 @@ class SingleViewGraspGenerator:
             lo, hi = sec_lo[g], sec_hi[g]
             yc = 0.5 * (lo + hi)
             w = hi - lo + cfg.width_margin
-            finger, palm = hand_collision(x, y - yc, z, w / 2, hand, cfg.collision_padding, cfg.approach_clearance)
+            finger, palm = hand_collision(x, y - yc, z, w / 2, hand, cfg.collision_padding, cfg.approach_clearance,
+                                          cfg.width_margin / 2)
             ok = ~(finger | palm).any(axis=0)
             stats["collision"] += int((~ok).sum())
             sel = np.flatnonzero(ok)                    # the survivors' target points in their run: the contacts
@@ -383,7 +384,8 @@ class SingleViewGraspGenerator:
         return s, terms
 
     def _known_free(self, T: np.ndarray, width: np.ndarray, frames) -> np.ndarray:
-        """(G,) share of finger-box sample points (both fingers, 2 × 2 × 5 each) seen free in some frame."""
+        """(G,) share of finger-box sample points (both fingers, 2 × 2 × 5 each) seen free in some frame:
+        in the pad over the contact region, in the (recessed) base behind it."""
         hand = self.hand
         if not frames:
             return np.zeros(len(T))
@@ -391,6 +393,9 @@ class SingleViewGraspGenerator:
         fy = np.array([0.25, 0.75]) * hand.finger_thickness
         fz = np.linspace(-hand.finger_length * 0.9, hand.tip_extension * 0.5, 5)
         gx, gy, gz = np.meshgrid(fx, fy, fz, indexing="ij")
+        behind = gz < -hand.contact_depth                                        # the base, not the pad
+        gy = np.where(behind, hand.base_recess + gy / hand.finger_thickness * (hand.finger_base_thickness
+                                                                             - hand.base_recess), gy)
         base = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)            # (20, 3), y offset past the pad
         samples = []
         for side in (-1.0, 1.0):

@@ -35,7 +35,8 @@ def plan_from_bag(path: str | Path, instruction: str, spec: BagSpec = BagSpec(),
     for frame in read_frames(path, spec, strict_tf=strict_tf, notes=notes):
         labels.append(frame.labels)
         if session is None:
-            session = ATAP(config, robot=robot_for(robot), mask_provider=provider).start(instruction, frame.obs)
+            session = ATAP(config, robot=robot_for(robot, config.planned_hand),
+                           mask_provider=provider).start(instruction, frame.obs)
             for fn in observers:
                 session.add_observer(fn)
             decision = session.step()

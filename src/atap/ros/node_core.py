@@ -292,7 +292,7 @@ class PlannerNodeCore:
         self.state, self.error = "planning", None
         try:
             if self.session is None:
-                self._robot = robot_for(self.robot_name)
+                self._robot = robot_for(self.robot_name, self.config.planned_hand)
                 atap = ATAP(self.config, robot=self._robot, mask_provider=self._provider)
                 self.session = atap.start(self.instruction, obs)
                 decision = self.session.step()
