@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """Compare two results directories row by row: the behaviour check of a refactor.
 
-    python scripts/compare_results.py results/dev results/dev_head [--seeds 0-9] [--out FILE.md]
+    python scripts/compare_results.py results/dev results/dev_head [--seeds 0-9] [--backend NAME] [--out FILE.md]
 
 Rows are matched on (task, seed, method). Every field must be equal except those that name the
 code rather than its behaviour: the key and config hash, timings, runtime and the schema version,
 and any nested timing named ``t_*_s`` (older rows kept the gt-grasp planning time in its terms);
 ``sim`` (absent before schema 2) is ignored, and ``config`` is compared on the keys both rows have
 (fields a later commit added are listed, not compared). Floats compare exactly, NaN equal to NaN.
-Prints one line per differing row and a summary (``--out`` also writes them as markdown); exit
+``--backend`` keeps the rows of one simulation backend (``sim.world.backend``; rows without it are
+PyBullet's), for directories that hold both. Prints one line per differing row and a summary (``--out`` also writes them as markdown); exit
 status 1 when any row differs or is missing.
 """
 
@@ -26,8 +27,9 @@ IGNORED = {"key", "config_hash", "timings", "runtime", "schema", "sim"}
 TIMING = re.compile(r"t_\w+_s")
 
 
-def read_rows(path: Path) -> dict[tuple, dict]:
-    """{(task, seed, method): row} of results.jsonl (or .jsonl.gz) in ``path``."""
+def read_rows(path: Path, backend: str | None = None) -> dict[tuple, dict]:
+    """{(task, seed, method): row} of results.jsonl (or .jsonl.gz) in ``path``; with ``backend``, only
+    that backend's rows."""
     files = [path / "results.jsonl", path / "results.jsonl.gz"]
     f = next((p for p in files if p.exists()), None)
     if f is None:
@@ -40,7 +42,8 @@ def read_rows(path: Path) -> dict[tuple, dict]:
                 r = json.loads(line)
             except ValueError:
                 continue
-            rows[(r["task"], r["seed"], r["method"])] = r
+            if backend is None or r.get("sim", {}).get("world", {}).get("backend", "pybullet") == backend:
+                rows[(r["task"], r["seed"], r["method"])] = r
     return rows
 
 
@@ -97,9 +100,10 @@ def main() -> int:
     ap.add_argument("base")
     ap.add_argument("head")
     ap.add_argument("--seeds", type=parse_seeds, default=None)
+    ap.add_argument("--backend", default=None, help="compare only this simulation backend's rows")
     ap.add_argument("--out", default=None, help="also write the lines as a markdown file")
     args = ap.parse_args()
-    base, head = read_rows(Path(args.base)), read_rows(Path(args.head))
+    base, head = read_rows(Path(args.base), args.backend), read_rows(Path(args.head), args.backend)
     keys = sorted(k for k in base if args.seeds is None or k[1] in args.seeds)
     n_same, n_diff, missing, added, lines = 0, 0, [], set(), []
     for k in keys:
