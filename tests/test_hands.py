@@ -157,3 +157,11 @@ def test_the_perceived_checker_tests_the_planned_hand():
         w = 0.03 + checker.open_margin
         checker.update_scene(np.zeros((0, 3)), (T[:3, :3] @ [0.012, w / 2 + 0.005, 0.0]) + T[:3, 3][None], ())
         assert checker._hand_hits(T, 0.03, 0.0) is blocked
+
+
+def test_replay_and_ros_checkers_take_the_configs_hand():
+    """``robot_for`` (recordings, bag replay, the ROS node) builds the perceived checker for the hand named."""
+    from atap.episode.recording import robot_for
+
+    assert robot_for("perceived").hand is PANDA_HAND
+    assert robot_for("perceived", ATAPConfig(hand="panda_v2").planned_hand).hand is PANDA_V2_HAND
