@@ -190,7 +190,7 @@ def points_in_gripper(points: np.ndarray, T_base_grasp: np.ndarray, width,
     wg = w[:, None]
     fingers, palm = hand_collision(x, y, z, wg / 2, g, padding, approach_clearance, closing_travel)
     between = (np.abs(x) <= g.finger_width / 2) & (np.abs(y) < wg / 2) & (z >= -g.finger_length) & (z <= g.tip_extension)
-    closing = between & (z >= -g.contact_depth)
+    closing = between if g.contact_depth >= g.finger_length else between & (z >= -g.contact_depth)
     out = {"left_finger": fingers & (y <= 0), "right_finger": fingers & (y > 0), "fingers": fingers, "palm": palm,
            "collision": fingers | palm, "closing": closing, "between": between}
     if single:
