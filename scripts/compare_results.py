@@ -9,8 +9,8 @@ and any nested timing named ``t_*_s`` (older rows kept the gt-grasp planning tim
 ``sim`` (absent before schema 2) is ignored, and ``config`` is compared on the keys both rows have
 (fields a later commit added are listed, not compared). Floats compare exactly, NaN equal to NaN.
 ``--backend`` keeps the rows of one simulation backend (``sim.world.backend``; rows without it are
-PyBullet's), for directories that hold both. Prints one line per differing row and a summary (``--out`` also writes them as markdown); exit
-status 1 when any row differs or is missing.
+PyBullet's), for directories that hold both. Prints one line per differing row and a summary
+(``--out`` also writes them as markdown); exit status 1 when any row differs or is missing.
 """
 
 from __future__ import annotations

@@ -258,11 +258,11 @@ class AntipodalGraspGenerator:
         x = np.abs(ca * v - sa * u)
         z = ca * u + sa * v + depth
         hw = (width / 2.0).astype(np.float32)[:, None]
-        L, tip = g.contact_depth, g.tip_extension
+        reach, tip = g.contact_depth, g.tip_extension
         finger, palm = hand_collision(x, ay, z, hw, g, pad, cfg.approach_clearance, cfg.width_margin / 2)
         free = ~(finger | palm).any(axis=1)
         xt, zt, ayt = x[:, :n_target], z[:, :n_target], ay[:, :n_target]
-        closing = (xt <= g.finger_width / 2) & (ayt < hw) & (zt >= -L) & (zt <= tip)
+        closing = (xt <= g.finger_width / 2) & (ayt < hw) & (zt >= -reach) & (zt <= tip)
         return free, closing.sum(axis=1)
 
     def _checked_inputs(self, target_points: np.ndarray, rng: np.random.Generator, camera_positions: np.ndarray | None,

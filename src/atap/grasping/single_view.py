@@ -7,8 +7,8 @@ anchored at one observed (or imagined) target point, its *seed* p with outward n
    space), and tilts of it by ``tilt_deg`` at 4 azimuths; closing axes b ⊥ a at ``n_closing_angles``
    angles over 180°; the fingertip centre goes ``depths`` past p along a;
 2. cross-section: the target points in the finger slab (|x| ≤ finger_width/2, z within the part of
-   the finger that touches, ``contact_depth``) are binned along b; the run of occupied bins around p, ended by an empty run of ``gap``,
-   is the part's cross-section [y_lo, y_hi] (a handle's width, a ring's wire). The grasp is centred
+   the finger that touches, ``contact_depth``) are binned along b; the run of occupied bins around p,
+   ended by an empty run of ``gap``, is the part's cross-section [y_lo, y_hi] (a handle's width, a ring's wire). The grasp is centred
    on it, width = y_hi - y_lo + ``width_margin``; the contacts are the run's extreme points;
 3. collision: finger boxes, palm and the swept approach volume (:mod:`atap.grasping.gripper`) must
    hold no observed point (target outside the closing region, clutter, occluders) and stay above the
@@ -310,7 +310,7 @@ class SingleViewGraspGenerator:
         """Per pose (G,): ok (a cross-section the hand can close on), and its bounds lo, hi (m) along the
         closing axis, from the target points Pt (nt, 3) in the finger slab (batched GEMMs)."""
         cfg, hand = self.config, self.hand
-        fw, L, tip = hand.finger_width / 2, hand.contact_depth, hand.tip_extension
+        fw, reach, tip = hand.finger_width / 2, hand.contact_depth, hand.tip_extension
         half = cfg.max_opening / 2 + cfg.bin_size
         G = len(R)
         sec_ok, sec_lo, sec_hi = np.zeros(G, bool), np.zeros(G), np.zeros(G)
@@ -318,7 +318,7 @@ class SingleViewGraspGenerator:
         for s0 in range(0, G, step):
             g = np.arange(s0, min(G, s0 + step))
             x, y, z = grasp_coordinates(Pt, R[g], o_loc[g])                        # (nt, g) each
-            slab = (np.abs(x) <= fw) & (z >= -L) & (z <= tip)
+            slab = (np.abs(x) <= fw) & (z >= -reach) & (z <= tip)
             lo, hi, ok = cross_section_runs(y, slab, cfg.bin_size, cfg.gap, half)
             sec = hi - lo
             stats["no_section"] += int((~ok).sum())
@@ -334,7 +334,7 @@ class SingleViewGraspGenerator:
         run's extreme target points), nsup (target points in the run), ovl (their extent along the
         approach), imag (contacts on imagined points) and anti (q_antipodal). None when none is free."""
         cfg, hand = self.config, self.hand
-        fw, L, tip = hand.finger_width / 2, hand.contact_depth, hand.tip_extension
+        fw, reach, tip = hand.finger_width / 2, hand.contact_depth, hand.tip_extension
         res = {k: [] for k in ("gsel", "shift", "width", "nsup", "ovl", "c1", "c2", "imag", "anti")}
         step = max(1, cfg.chunk_elements // max(len(C), 1))
         for s0 in range(0, len(live), step):
@@ -349,7 +349,7 @@ class SingleViewGraspGenerator:
             stats["collision"] += int((~ok).sum())
             sel = np.flatnonzero(ok)                    # the survivors' target points in their run: the contacts
             xt, yt, zt, lo, hi = x[:nt, sel], y[:nt, sel], z[:nt, sel], lo[sel], hi[sel]
-            inrun = (np.abs(xt) <= fw) & (zt >= -L) & (zt <= tip) & (yt >= lo - 1e-6) & (yt <= hi + 1e-6)
+            inrun = (np.abs(xt) <= fw) & (zt >= -reach) & (zt <= tip) & (yt >= lo - 1e-6) & (yt <= hi + 1e-6)
             yl = np.where(inrun, yt, np.inf).argmin(axis=0)
             yh = np.where(inrun, yt, -np.inf).argmax(axis=0)
             res["gsel"].append(g[sel]); res["shift"].append(yc[sel]); res["width"].append(w[sel])
