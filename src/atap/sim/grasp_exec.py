@@ -190,6 +190,20 @@ def check_grasp_motion(world, T_base_grasp: np.ndarray, width: float, cfg: Grasp
     return ReachResult(False, planned.reason) if isinstance(planned, GraspOutcome) else ReachResult(True, "ok")
 
 
+def grasp_motion_joints(world, T_base_grasp: np.ndarray, width: float, cfg: GraspExecConfig = GraspExecConfig()
+                        ) -> np.ndarray | None:
+    """(N, 7) joint waypoints of the pre-grasp-to-grasp approach then the lift that :func:`execute_grasp`
+    would follow for this grasp (its 180° twin when that is what it would use), or None when they cannot be
+    planned; nothing moves."""
+    opening = float(min(width + cfg.open_margin, PANDA_MAX_OPENING))
+    saved = world.panda.snapshot()
+    try:
+        planned = _plan_motion(world, T_base_grasp, opening, cfg)
+    finally:
+        world.panda.restore(saved)
+    return None if isinstance(planned, GraspOutcome) else np.concatenate([planned[1], planned[2]])
+
+
 def _plan_motion(world, T_base_grasp: np.ndarray, opening: float, cfg: GraspExecConfig):
     """(grasp pose, approach path (N, 7), lift path (M, 7)) for the grasp or, when its approach or
     lift cannot be planned and ``cfg.try_flipped``, for its 180° twin about the approach axis (the

@@ -27,7 +27,7 @@ TASKS: dict[str, TaskDef] = {
     "scissors-cut": TaskDef("scissors-cut", "scissors", "loop", "cut the paper"),
 }
 
-OCCLUSION_MODES = ("none", "stand", "pose", "boxes", "bin")   #: see the atap.sim.scenes module docstring
+OCCLUSION_MODES = ("none", "stand", "pose", "boxes", "bin", "shaft")   #: see the atap.sim.scenes module docstring
 
 
 def _default_mode_weights() -> dict[str, dict[str, float]]:
@@ -66,6 +66,12 @@ class SceneConfig(DictConfig):
     """"bin" mode: range of the boards' height (m)."""
     bin_wall_thickness: float = 0.015
     """"bin" mode: the boards' thickness (m)."""
+    shaft_height: tuple[float, float] = (0.22, 0.30)
+    """"shaft" mode: range of the boards' height (m), as the "bin" mode's."""
+    shaft_margin: tuple[float, float] = (0.01, 0.02)
+    """"shaft" mode: range of the gap (m) between the hand's corridor and the boards."""
+    shaft_wall_thickness: float = 0.015
+    """"shaft" mode: the boards' thickness (m)."""
     keep_out: float = 0.06
     """Non-occluding clutter keeps its footprint this far (m, xy) from the GT affordance."""
     min_target_pixels: int = 150
@@ -93,7 +99,7 @@ class SceneConfig(DictConfig):
         lo, hi = self.n_box_occluders
         if not 1 <= lo <= hi:
             raise ConfigError(f"n_box_occluders={self.n_box_occluders}: need 1 <= low <= high")
-        for name in ("bin_margin_long", "bin_margin_short", "bin_height"):
+        for name in ("bin_margin_long", "bin_margin_short", "bin_height", "shaft_height", "shaft_margin"):
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
                 raise ConfigError(f"{name}={getattr(self, name)}: need 0 < low <= high (m)")

@@ -66,6 +66,8 @@ from atap.sim.objects import make_clutter, make_target
 from atap.sim.occlusion import hidden_by, ray_xy_at, reference_visible, shadows
 from atap.sim.scene_cache import SceneCache, default_cache_dir, scene_key
 from atap.sim.scene_types import TASKS, Scene, SceneConfig, TaskDef
+from atap.sim.placer import Placer
+from atap.sim.shaft import pick_grasp, place_shaft
 from atap.sim.walls import place_bin
 from atap.sim.world import World, WorldConfig
 
@@ -94,32 +96,6 @@ def _rest_on(model: ObjectModel, R: np.ndarray, xy: np.ndarray, z_surface: float
 
 
 # ============================================================================ placement
-class _Placer:
-    """Non-overlapping placement on the table: clutter as discs, the target (and its support) as its
-    exact xy footprint points. Discs must lie on the table top, ``edge`` (m) inside its border."""
-
-    def __init__(self, edge: float = 0.03):
-        cx, cy = layout.TABLE_CENTER_XY
-        sx, sy = layout.TABLE_SIZE
-        self.lo = np.array([cx - sx / 2 + edge, cy - sy / 2 + edge])
-        self.hi = np.array([cx + sx / 2 - edge, cy + sy / 2 - edge])
-        self.discs: list[tuple[np.ndarray, float]] = []
-        self.footprint = np.zeros((0, 2))
-
-    def free(self, xy: np.ndarray, r: float, margin: float = 0.008) -> bool:
-        if np.any(xy - r < self.lo) or np.any(xy + r > self.hi):
-            return False
-        if len(self.footprint) and np.min(np.linalg.norm(self.footprint - xy, axis=1)) < r + margin:
-            return False
-        return all(np.linalg.norm(xy - c) >= r + rc + margin for c, rc in self.discs)
-
-    def add(self, xy: np.ndarray, r: float) -> None:
-        self.discs.append((np.asarray(xy, float), r))
-
-    def add_footprint(self, points_xy: np.ndarray) -> None:
-        self.footprint = np.concatenate([self.footprint, points_xy])
-
-
 def _draw_mode(task: TaskDef, seed: int, cfg: SceneConfig) -> str:
     w = cfg.weights_for(task.category)
     modes = list(w)
@@ -175,7 +151,7 @@ def _support_for(model: ObjectModel) -> ObjectModel:
 
 
 def _place_target(world: World, task: TaskDef, model: ObjectModel, mode: str, rng: np.random.Generator,
-                  placer: _Placer, cfg: SceneConfig) -> tuple[int, int | None]:
+                  placer: Placer, cfg: SceneConfig) -> tuple[int, int | None]:
     """Target at a random xy with its whole footprint inside the workspace box (5 cm slack)."""
     eye = _camera_eye()
     lo_ws, hi_ws = layout.WORKSPACE_MIN[:2] - 0.05, layout.WORKSPACE_MAX[:2] + 0.05
@@ -205,7 +181,7 @@ def _camera_eye() -> np.ndarray:
     return np.asarray(layout.INITIAL_CAMERA_EYE, float)
 
 
-def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer: _Placer,
+def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer: Placer,
                  cfg: SceneConfig) -> int:
     """A cake stand whose plate hides a drawn share of the affordance (of its V_ref points) from the
     initial camera while part of the target stays in view; its base and column keep clear of the
@@ -257,7 +233,7 @@ def _place_stand(world: World, target_id: int, rng: np.random.Generator, placer:
     raise SceneRejected("stand_unplaceable")
 
 
-def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator, placer: _Placer,
+def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator, placer: Placer,
                  gap: float = 0.03) -> list[int]:
     """Up to ``n`` tall boxes / bottles right next to the target, each where it hides the most of the
     affordance (not yet hidden) from the initial camera among 16 random free spots around it. Each
@@ -296,7 +272,7 @@ def _place_boxes(world: World, target_id: int, n: int, rng: np.random.Generator,
 
 
 def _place_clutter(world: World, models, n_wanted: int, target_id: int,
-                   rng: np.random.Generator, placer: _Placer, keep_out: float) -> list[int]:
+                   rng: np.random.Generator, placer: Placer, keep_out: float) -> list[int]:
     """The non-occluding clutter: anywhere free on the table around the workspace, ``keep_out`` from
     the affordance and off its sight lines to the initial camera (so only the designated occluders
     occlude). Objects that find no place are skipped; stops once ``n_wanted`` are placed."""
@@ -334,7 +310,7 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
         world.move_to_initial_view()
         pool = [m for m in user_objects if m.category == task.category]
         model = pool[int(rng.integers(len(pool)))] if pool else make_target(task.category, rng)
-        placer = _Placer()
+        placer = Placer()
         target_id, support_id = _place_target(world, task, model, mode, rng, placer, cfg)
         if not np.allclose(world.object_pose(target_id)[2, :3], [0.0, 0.0, 1.0], atol=1e-6):
             world.settle(cfg.settle_steps)      # a lying mug rolls onto its rest pose before clutter goes in
@@ -349,6 +325,14 @@ def _try_scene(task: TaskDef, seed: int, attempt: int, mode: str, world_cfg: Wor
                                      cfg.bin_height, cfg.bin_wall_thickness) or []
             if not occluder_ids:
                 raise SceneRejected("bin_unplaceable")
+        elif mode == "shaft":
+            grasp = pick_grasp(gt_affordance_grasps(world, target_id, seed, max_checked=30, max_feasible=6,
+                                                    exec_cfg=exec_cfg))
+            if grasp is None:
+                raise SceneRejected("no_affordance_grasp")
+            occluder_ids = place_shaft(world, target_id, support_id, grasp, rng, placer, cfg, exec_cfg) or []
+            if not occluder_ids:
+                raise SceneRejected("shaft_unplaceable")
         elif mode == "boxes":
             k = min(n, int(rng.integers(cfg.n_box_occluders[0], cfg.n_box_occluders[1] + 1)))
             occluder_ids = _place_boxes(world, target_id, k, rng, placer)

@@ -54,7 +54,7 @@ def place_bin(world, target_id: int, rng: np.random.Generator, placer, margin_lo
     grey = float(rng.uniform(0.35, 0.8))
     rgba = tuple(float(c) for c in np.r_[np.clip(grey + rng.uniform(-0.08, 0.08, 3), 0, 1), 1.0])
     boards = bin_boards(centre, axes, inner, h, thickness)
-    outlines = [_outline(ext, T) for ext, T in boards]
+    outlines = [board_outline(ext, T) for ext, T in boards]
     if not all(placer.free(p, 0.005, margin=0.01) for pts in outlines for p in pts):
         return None
     ids = []
@@ -64,7 +64,7 @@ def place_bin(world, target_id: int, rng: np.random.Generator, placer, margin_lo
     return ids
 
 
-def _outline(extent: np.ndarray, T: np.ndarray) -> np.ndarray:
+def board_outline(extent: np.ndarray, T: np.ndarray) -> np.ndarray:
     """(K, 2) points over a board's footprint (every ~1 cm along its length) at pose T."""
     u = np.linspace(-extent[0] / 2, extent[0] / 2, max(2, int(extent[0] / 0.01) + 1))
     v = np.linspace(-extent[1] / 2, extent[1] / 2, max(2, int(extent[1] / 0.01) + 1))
