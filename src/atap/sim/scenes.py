@@ -21,7 +21,10 @@ pose". Each seed draws one *occlusion mode* (``SceneConfig.mode_weights``, per t
 * ``"bin"``   — the target stands in a deep bin (:mod:`atap.sim.walls`: four fixed boards 22–30 cm
   high, 3–5 cm beyond it along its long axis and 9–12 cm, room for the open hand, along its short
   one), its affordance turned toward the initial camera (±45°) behind the near board: only views
-  looking down the opening see it. Not in the default weights (opt in with ``scene.mode_weights``).
+  looking down the opening see it. Not in the default weights (opt in with ``scene.mode_weights``);
+* ``"shaft"`` — the narrowest well a grasp allows (:mod:`atap.sim.shaft`): fixed boards close around the
+  corridor of the most vertical feasible GT grasp, slotted where the target passes and cut down where
+  the arm passes. Opt-in, as "bin".
 
 Occluders leave the affordance reachable: the scene is rejected unless the solvability check finds
 a grasp the simulated hand can execute. ``atap scene stats --task T --seeds 0-99`` prints a task's
