@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from atap.eval.view_space import view_space_exposure
-from atap.geometry.transforms import apply, make_T
+from atap.geometry.transforms import apply, invert, make_T
 from atap.robot import PANDA_MAX_OPENING
 from atap.sim.grasp_exec import GraspExecConfig
 from atap.sim.gt_antipodal import GTGrasp
@@ -57,9 +57,11 @@ def test_a_shaft_scene_is_solvable_and_narrows_the_view_space(task):
         hand = hand_corridor(g, opening, float(g.center[2]) + 0.10, 0.10)      # grasp to pre-grasp height
         for b in scene.occluder_ids:
             assert world.model(b).name == "shaft_board"
-            lo, hi = world.client.getAABB(b)
-            assert hi[2] >= 0.05
-            inside = np.all((hand > np.asarray(lo) + 0.003) & (hand < np.asarray(hi) - 0.003), axis=1)
+            box = world.model(b).mesh.vertices                            # board frame: origin at its bottom centre
+            lo, hi = box.min(axis=0), box.max(axis=0)
+            assert hi[2] >= 0.05 and lo[2] == pytest.approx(0.0)
+            local = apply(invert(world.object_pose(b)), hand)
+            inside = np.all((local > lo + 0.003) & (local < hi - 0.003), axis=1)
             assert not inside.any(), f"board {b} stands in the GT grasp's corridor"
         shaft = view_space_exposure(world, scene.target_id)
         tgt = apply(world.object_pose(scene.target_id), world.model(scene.target_id).mesh.vertices)
