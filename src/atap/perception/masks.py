@@ -332,6 +332,20 @@ class GeometricSegmenter:
         pts = target.points[keep]
         return Cluster(mask=mask, points=pts, centroid=pts.mean(axis=0), pixels=target.pixels[keep])
 
+    def _split_merged(self, cluster: Cluster, model: np.ndarray) -> tuple[Cluster, Cluster] | None:
+        """(the part within ``track_crop`` of the registered ``model`` (M, 3), the rest) of a tracked cluster more
+        than ``merge_ratio`` times the model's extent in length, width or height (a wall or a box merged into the
+        target by clustering), or None when it is not that large, the crop is off, or either part is empty."""
+        p = self.params
+        if p.track_crop is None or cluster.pixels is None:
+            return None
+        if not np.any(cluster_extents(cluster.points) > p.merge_ratio * cluster_extents(model)):
+            return None
+        far = cKDTree(model).query(cluster.points, distance_upper_bound=p.track_crop)[0] > p.track_crop
+        if far.all() or not far.any():
+            return None
+        return self._without(cluster, far), self._without(cluster, ~far)
+
     def _off_model_base(self, target: Cluster, model: np.ndarray) -> Cluster:
         """The target without what lies under the registered ``model`` (:meth:`_under_model`): the support
         the target rests on (a stand or rail of the same colour, merged by clustering) or a neighbour's foot;
@@ -386,39 +400,48 @@ class GeometricSegmenter:
 
         First frame (after reset): the best-scoring cluster. Later frames: the clusters on the
         registered target model when one was hinted (:meth:`hint_target`), else, with tracking on,
-        the cluster continuing the last target (see :meth:`_track`), empty when it is not visible.
+        the cluster continuing the last target (see :meth:`_track`), empty when it is not visible; when
+        that cluster is far larger than the model, only its part near the model (:meth:`_split_merged`).
         """
         self._obs = obs
         seg = self.segment(obs)
+        clusters = list(seg.clusters)
         h, w = obs.shape
         if task.target_category != self._category:  # a new task: choose the target afresh
             self._last_centroid, self._category = None, task.target_category
         target_idx, notes = None, []
         tracking = self._last_centroid is not None and self.params.track_radius is not None
-        on_model = self._on_model(seg.clusters, self._expected) if self._expected is not None and seg.clusters else []
+        on_model = self._on_model(clusters, self._expected) if self._expected is not None and clusters else []
         if on_model:
             target_idx = on_model
-        elif tracking and seg.clusters:
-            target_idx = self._track(seg.clusters)
-        elif seg.clusters:
-            chosen, best_score = self._choose(seg.clusters, task, seg.plane)
+        elif tracking and clusters:
+            target_idx = self._track(clusters)
+            split = None if target_idx is None or self._expected is None else self._split_merged(
+                clusters[target_idx], self._expected)
+            if split is not None:
+                clusters[target_idx] = split[0]
+                clusters.append(split[1])
+                notes.append("tracked target larger than its registered model (a neighbour merged into it): "
+                             "kept its part near the model")
+        elif clusters:
+            chosen, best_score = self._choose(clusters, task, seg.plane)
             if self.min_score is None or best_score >= self.min_score:
                 target_idx = chosen
                 if best_score <= 0:
                     notes.append(f"fallback: no cluster is a plausible {task.target_category} (size or shape fit "
-                                 f"failed on all {len(seg.clusters)}); took the largest as the target")
+                                 f"failed on all {len(clusters)}); took the largest as the target")
         chosen = [] if target_idx is None else (target_idx if isinstance(target_idx, list) else [target_idx])
         target = np.zeros((h, w), bool)
         if chosen:
-            union = self._union([seg.clusters[i] for i in chosen])
+            union = self._union([clusters[i] for i in chosen])
             model = self._expected if self._expected is not None else self._fitted_model(union)
             if model is not None:
                 if self._expected is None:      # a fitted model: the first frame's other fragments join
-                    chosen += self._fragments(seg.clusters, chosen, union, model)
-                union = self._off_model_base(self._union([seg.clusters[i] for i in chosen]), model)
+                    chosen += self._fragments(clusters, chosen, union, model)
+                union = self._off_model_base(self._union([clusters[i] for i in chosen]), model)
             target, self._last_centroid = union.mask, union.centroid
-        others = [c.mask for i, c in enumerate(seg.clusters) if i not in chosen]
-        labels = [f"cluster-{i}" for i in range(len(seg.clusters)) if i not in chosen]
+        others = [c.mask for i, c in enumerate(clusters) if i not in chosen]
+        labels = [f"cluster-{i}" for i in range(len(clusters)) if i not in chosen]
         return SceneMasks(target=target, others=others, other_labels=labels, notes=notes)
 
 

@@ -90,13 +90,22 @@ class GeometricSegmenterConfig(DictConfig):
     track_radius: float | None = 0.05
     """After the first frame, the cluster whose centroid is nearest the last target centroid
     (within this radius) is the target; None scores every frame afresh."""
+    track_crop: float | None = 0.03
+    """After the first frame, a tracked target cluster more than ``merge_ratio`` times its registered model's
+    extent (length, width or height) has a neighbour merged into it (a wall or a box next to it, of a colour
+    clustering could not tell apart). It keeps only its points within this distance (m) of the model, twice
+    ``hint_radius``, and the rest becomes a non-target object. None: tracked clusters are kept whole."""
+    merge_ratio: float = 1.5
+    """See ``track_crop``: a cluster of one object seen in part is no larger than the model of the whole."""
     seed: int = 0
     """Seed of the support plane's RANSAC (a numpy Generator: the same frame gives the same plane)."""
 
     def __post_init__(self) -> None:
+        if self.track_crop is not None and not self.track_crop > 0:
+            raise ConfigError(f"GeometricSegmenterConfig.track_crop must be > 0 or None, got {self.track_crop}")
         for name in ("voxel_size", "plane_distance", "table_margin", "cluster_eps", "max_height", "hint_radius",
                      "hint_share", "merge_gap", "bridge_margin", "base_margin", "pedestal_share", "pedestal_ratio",
-                     "pedestal_inset", "pedestal_height_ratio"):
+                     "pedestal_inset", "pedestal_height_ratio", "merge_ratio"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"GeometricSegmenterConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("max_merges", "merge_seeds"):
