@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Compare two results directories row by row: the behaviour check of a refactor.
 
-    python scripts/compare_results.py results/dev results/dev_head [--seeds 0-9] [--backend NAME] [--out FILE.md]
+    python scripts/compare_results.py results/dev results/dev_head [--seeds 0-9] [--backend NAME]
+        [--where sim.world.sensor=l515 ...] [--out FILE.md]
 
 Rows are matched on (task, seed, method). Every field must be equal except those that name the
 code rather than its behaviour: the key and config hash, timings, runtime and the schema version,
@@ -9,7 +10,9 @@ and any nested timing named ``t_*_s`` (older rows kept the gt-grasp planning tim
 ``sim`` (absent before schema 2) is ignored, and ``config`` is compared on the keys both rows have
 (fields a later commit added are listed, not compared). Floats compare exactly, NaN equal to NaN.
 ``--backend`` keeps the rows of one simulation backend (``sim.world.backend``; rows without it are
-PyBullet's), for directories that hold both. Prints one line per differing row and a summary
+PyBullet's), for directories that hold both; ``--where PATH=VALUE`` (repeatable) keeps the rows whose dotted
+field equals VALUE (read as JSON when it parses, numbers by value), for directories that hold several worlds of
+one method. Prints one line per differing row and a summary
 (``--out`` also writes them as markdown); exit status 1 when any row differs or is missing.
 """
 
@@ -27,9 +30,30 @@ IGNORED = {"key", "config_hash", "timings", "runtime", "schema", "sim"}
 TIMING = re.compile(r"t_\w+_s")
 
 
-def read_rows(path: Path, backend: str | None = None) -> dict[tuple, dict]:
+def where(text: str) -> tuple[list[str], object]:
+    """``PATH=VALUE`` -> (the dotted path's keys, VALUE as JSON, or the string when it does not parse)."""
+    path, sep, value = text.partition("=")
+    if not sep or not path:
+        raise argparse.ArgumentTypeError(f"--where wants PATH=VALUE, got {text!r}")
+    try:
+        return path.split("."), json.loads(value)
+    except ValueError:
+        return path.split("."), value
+
+
+def _matches(row: dict, conditions) -> bool:
+    for keys, value in conditions:
+        v = row
+        for k in keys:
+            v = v.get(k) if isinstance(v, dict) else None
+        if not (v == value and (type(v) is type(value) or {type(v), type(value)} <= {int, float})):
+            return False
+    return True
+
+
+def read_rows(path: Path, backend: str | None = None, conditions=()) -> dict[tuple, dict]:
     """{(task, seed, method): row} of results.jsonl (or .jsonl.gz) in ``path``; with ``backend``, only
-    that backend's rows."""
+    that backend's rows; with ``conditions`` ((keys, value) pairs, :func:`where`), only the rows matching all."""
     files = [path / "results.jsonl", path / "results.jsonl.gz"]
     f = next((p for p in files if p.exists()), None)
     if f is None:
@@ -42,7 +66,8 @@ def read_rows(path: Path, backend: str | None = None) -> dict[tuple, dict]:
                 r = json.loads(line)
             except ValueError:
                 continue
-            if backend is None or r.get("sim", {}).get("world", {}).get("backend", "pybullet") == backend:
+            if ((backend is None or r.get("sim", {}).get("world", {}).get("backend", "pybullet") == backend)
+                    and _matches(r, conditions)):
                 rows[(r["task"], r["seed"], r["method"])] = r
     return rows
 
@@ -101,9 +126,12 @@ def main() -> int:
     ap.add_argument("head")
     ap.add_argument("--seeds", type=parse_seeds, default=None)
     ap.add_argument("--backend", default=None, help="compare only this simulation backend's rows")
+    ap.add_argument("--where", type=where, action="append", default=[],
+                    help="compare only rows whose dotted field equals the value (repeatable)")
     ap.add_argument("--out", default=None, help="also write the lines as a markdown file")
     args = ap.parse_args()
-    base, head = read_rows(Path(args.base), args.backend), read_rows(Path(args.head), args.backend)
+    base = read_rows(Path(args.base), args.backend, args.where)
+    head = read_rows(Path(args.head), args.backend, args.where)
     keys = sorted(k for k in base if args.seeds is None or k[1] in args.seeds)
     n_same, n_diff, missing, added, lines = 0, 0, [], set(), []
     for k in keys:

@@ -37,3 +37,24 @@ def test_backend_filter_compares_one_backends_rows(tmp_path):
     assert same.returncode == 0 and "1 of 1 rows identical" in same.stdout
     changed = run("--backend", "maniskill3")
     assert changed.returncode == 1 and "DIFF mug-pour/0/atap: .fgs: False != True" in changed.stdout
+
+
+def test_where_keeps_the_rows_of_one_world(tmp_path):
+    """A directory holding one method in two worlds: --where picks the world's rows on both sides (numbers by
+    value), and a malformed condition is a usage error."""
+    def row(sensor, noise, fgs):
+        r = _row(None, fgs)
+        r["sim"] = {"world": {"sensor": sensor, "noise_scale": noise}}
+        return r
+    base = _write(tmp_path / "base", [row("l515", 1.0, True), row("ideal", 1.0, False)])
+    head = _write(tmp_path / "head", [row("l515", 1, True)])
+
+    def run(*args):
+        return subprocess.run([sys.executable, str(SCRIPT), str(base), str(head), *args], capture_output=True,
+                              text=True)
+
+    same = run("--where", "sim.world.sensor=l515", "--where", "sim.world.noise_scale=1.0")
+    assert same.returncode == 0 and "1 of 1 rows identical" in same.stdout
+    assert run("--where", "sim.world.sensor=ideal").returncode == 1          # base has it, head does not
+    bad = run("--where", "sim.world.sensor")
+    assert bad.returncode == 2 and "PATH=VALUE" in bad.stderr

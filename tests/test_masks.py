@@ -325,3 +325,26 @@ def test_first_frame_target_grows_by_the_clusters_its_model_explains():
     assert len(grown.others) == 1                        # the lid stays a non-target
     alone = GeometricSegmenter(score_fn=_PieceScore(None), bridge_hidden=False).masks(obs, KNIFE)
     assert iou(alone.target, gt_bar) < 0.6
+
+
+def test_a_wall_merged_into_the_tracked_target_is_cut_off_at_the_model():
+    """A wall 5 mm from the mug, of the same colour, merges with it in clustering; the tracked target keeps only
+    what lies near the registered model and the wall becomes a non-target object (track_crop None: kept whole)."""
+    wall = box_mesh(np.array([0.50, 0.155, 0.10]), np.array([0.30, 0.02, 0.20]))   # 5 mm beside the cylinder
+    first, _ = render([TABLE, CYLINDER], eye=(0.05, 0.0, 0.45), target=(0.47, 0.0, 0.0))
+    later, (_, gt_cyl, gt_wall) = render([TABLE, CYLINDER, wall], eye=(0.50, -0.35, 0.40), target=(0.47, 0.0, 0.0))
+    model = trimesh.sample.sample_surface(_cyl, 3000, seed=0)[0] + [0.50, 0.10, 0.05]
+    out = {}
+    for crop in (0.03, None):
+        seg = GeometricSegmenter(track_crop=crop)
+        seg.masks(first, MUG)
+        seg.hint_target(model)
+        out[crop] = seg.masks(later, MUG)
+    kept, whole = out[0.03], out[None]
+    assert iou(whole.target, gt_cyl) < 0.5 and (whole.target & gt_wall).sum() > 0.5 * gt_wall.sum()   # merged
+    # all of the mug stays; of the wall, only a band within track_crop (3 cm) of the model's surface
+    assert (kept.target & gt_cyl).sum() >= 0.95 * gt_cyl.sum() and (kept.target & gt_wall).sum() < 0.1 * gt_wall.sum()
+    assert iou(kept.target, gt_cyl) >= 0.6 and any("near the model" in n for n in kept.notes)
+    assert _match(kept.others, gt_wall) >= 0.85
+    with pytest.raises(ConfigError, match="track_crop"):
+        GeometricSegmenter(track_crop=0.0)
