@@ -181,12 +181,7 @@ def check_grasp_motion(world, T_base_grasp: np.ndarray, width: float, cfg: Grasp
     twin about the approach axis is tried too). Returns atap.robot.ReachResult."""
     from atap.robot import ReachResult
 
-    opening = float(min(width + cfg.open_margin, PANDA_MAX_OPENING))
-    saved = world.panda.snapshot()
-    try:
-        planned = _plan_motion(world, T_base_grasp, opening, cfg)
-    finally:
-        world.panda.restore(saved)
+    planned = _plan_motion_still(world, T_base_grasp, width, cfg)
     return ReachResult(False, planned.reason) if isinstance(planned, GraspOutcome) else ReachResult(True, "ok")
 
 
@@ -195,13 +190,18 @@ def grasp_motion_joints(world, T_base_grasp: np.ndarray, width: float, cfg: Gras
     """(N, 7) joint waypoints of the pre-grasp-to-grasp approach then the lift that :func:`execute_grasp`
     would follow for this grasp (its 180° twin when that is what it would use), or None when they cannot be
     planned; nothing moves."""
+    planned = _plan_motion_still(world, T_base_grasp, width, cfg)
+    return None if isinstance(planned, GraspOutcome) else np.concatenate([planned[1], planned[2]])
+
+
+def _plan_motion_still(world, T_base_grasp: np.ndarray, width: float, cfg: GraspExecConfig):
+    """:func:`_plan_motion` at the opening execution uses for ``width``, the joint state restored afterwards."""
     opening = float(min(width + cfg.open_margin, PANDA_MAX_OPENING))
     saved = world.panda.snapshot()
     try:
-        planned = _plan_motion(world, T_base_grasp, opening, cfg)
+        return _plan_motion(world, T_base_grasp, opening, cfg)
     finally:
         world.panda.restore(saved)
-    return None if isinstance(planned, GraspOutcome) else np.concatenate([planned[1], planned[2]])
 
 
 def _plan_motion(world, T_base_grasp: np.ndarray, opening: float, cfg: GraspExecConfig):
