@@ -46,7 +46,7 @@ def _matches(row: dict, conditions) -> bool:
         v = row
         for k in keys:
             v = v.get(k) if isinstance(v, dict) else None
-        if not (v == value and (type(v) is type(value) or {type(v), type(value)} <= {int, float})):
+        if diff(v, value):                     # the same equality as the row comparison
             return False
     return True
 
