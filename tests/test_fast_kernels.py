@@ -98,3 +98,104 @@ def test_frame_points_are_back_projected_once_per_frame():
     assert frame_points(obs)[0] is pts and not pts.flags.writeable
     moved = replace(obs, T_base_cam=np.eye(4))                  # another frame: computed afresh
     np.testing.assert_array_equal(frame_points(moved)[0], ref_cam)
+
+
+def test_hand_min_height_is_the_lowest_of_the_hand_box_corners():
+    from scipy.spatial.transform import Rotation
+
+    from atap.grasping.gripper import PANDA_HAND, PANDA_V2_HAND, hand_boxes, hand_min_height
+
+    rng = np.random.default_rng(3)
+    G = 4000
+    T = np.repeat(np.eye(4)[None], G, axis=0)
+    T[:, :3, :3] = Rotation.random(G, random_state=4).as_matrix()
+    T[:G // 4, :3, :3] = np.eye(3)                                  # axis-aligned frames: ties between corners
+    T[:, :3, 3] = rng.normal(size=(G, 3)) * 0.3
+    width = rng.uniform(0.0, 0.08, G)
+    sel = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    for hand, clearance in ((PANDA_HAND, 0.0), (PANDA_V2_HAND, 0.03)):
+        corners = np.concatenate([np.stack([np.stack([lo, hi], 1)[:, sel[:, a], a] for a in range(3)], -1)
+                                  for lo, hi in hand_boxes(width, hand, 0.0, clearance).values()], axis=1)
+        ref = (np.einsum("gck,gk->gc", corners, T[:, 2, :3]) + T[:, 2, 3][:, None]).min(axis=1)
+        np.testing.assert_allclose(hand_min_height(T, width, hand, clearance), ref, rtol=0, atol=1e-15)
+    assert hand_min_height(T[0], width[0]) == hand_min_height(T[:1], width[:1])[0]
+
+
+def _look_at_reference(eye, target, up=(0.0, 0.0, 1.0)):
+    """look_at before it was batched: one eye at a time."""
+    z = np.asarray(target, float) - eye
+    z /= np.linalg.norm(z)
+    up = np.asarray(up, float)
+    if abs(np.dot(z, up) / np.linalg.norm(up)) > 0.999:
+        up = np.array([-1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(z, up)
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = np.stack([x, np.cross(z, x), z], axis=1), eye
+    return T
+
+
+def test_look_at_many_is_the_one_eye_look_at_row_by_row():
+    from atap.geometry.transforms import look_at, look_at_many
+
+    rng = np.random.default_rng(5)
+    target = np.array([0.5, -0.1, 0.05])
+    eyes = target + rng.normal(size=(300, 3)) * 0.4
+    eyes[:20] = target + [0.0, 0.0, 0.45]                            # straight down: the fallback "up"
+    eyes[20:40, :2] = target[:2] + rng.normal(size=(20, 2)) * 1e-5
+    for e, T in zip(eyes, look_at_many(eyes, target)):
+        np.testing.assert_array_equal(T, _look_at_reference(e, target))
+        np.testing.assert_array_equal(look_at(e, target), T)
+
+
+def test_perceived_checker_tests_camera_poses_in_one_batch_as_it_did_one_by_one():
+    """The batched hand test of the camera poses equals the per-pose test it replaced (wrist box, then the
+    obstacles in or between the fingers, then the target points in them)."""
+    from atap.episode.robots import PerceivedSceneChecker, PandaKinematicChecker
+    from atap.grasping.gripper import points_in_gripper
+    from atap.planning import PlannerConfig, view_candidates
+    from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP
+    from atap.geometry.transforms import invert
+
+    kin = PandaKinematicChecker()
+    try:
+        checker = PerceivedSceneChecker(kin)
+        rng = np.random.default_rng(6)
+        target = np.array([0.5, 0.05, 0.06]) + rng.normal(size=(400, 3)) * 0.03
+        scene = np.array([0.5, 0.05, 0.1]) + rng.normal(size=(3000, 3)) * [0.15, 0.15, 0.08]
+        checker.update_scene(target, scene)
+        cams = view_candidates(target.mean(0), PlannerConfig())
+        T = cams @ invert(kin.T_hand_cam) @ T_HAND_GRASP
+        o = min(PANDA_MAX_OPENING + checker.open_margin, PANDA_MAX_OPENING)
+
+        def one_by_one(Tg):
+            loc = (np.concatenate([checker._obstacles, checker._target]) - Tg[:3, 3]) @ Tg[:3, :3]
+            back = checker.hand.palm_start + checker.hand.palm_extent[2]
+            wx, wy, wz = checker.wrist_extent
+            if np.any((np.abs(loc[:, 0]) <= wx / 2) & (np.abs(loc[:, 1]) <= wy / 2) & (loc[:, 2] <= -back)
+                      & (loc[:, 2] >= -back - wz)):
+                return True
+            m = points_in_gripper(checker._obstacles, Tg, o, checker.hand, padding=checker.padding, closing_travel=o / 2)
+            if m["collision"].any() or m["between"].any():
+                return True
+            return bool(points_in_gripper(checker._target, Tg, o, checker.hand, padding=checker.padding)["collision"].any())
+
+        ref = np.array([one_by_one(Tg) for Tg in T])
+        assert 0 < ref.sum() < len(ref)
+        np.testing.assert_array_equal(checker._hands_hit(T, PANDA_MAX_OPENING, 0.0), ref)
+        kin_ok = np.array([r.ok for r in kin.check_camera_poses(cams)])
+        got = np.array([r.ok for r in checker.check_camera_poses(cams)])
+        np.testing.assert_array_equal(got, kin_ok & ~ref)
+    finally:
+        kin.close()
+
+
+def test_decimated_colour_is_the_float_mean_of_each_block():
+    rng = np.random.default_rng(7)
+    for step, (h, w) in ((2, (41, 63)), (3, (60, 90)), (5, (52, 77)), (17, (40, 40))):
+        rgb = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+        rgb[: 2 * step, : 2 * step] = 255                          # the largest sums
+        obs = Observation(rgb=rgb, depth=np.ones((h, w), np.float32), K=np.eye(3), T_base_cam=np.eye(4))
+        hh, ww = (h // step) * step, (w // step) * step
+        ref = rgb[:hh, :ww].astype(float).reshape(hh // step, step, ww // step, step, 3).mean(axis=(1, 3))
+        np.testing.assert_array_equal(obs.decimated(step).rgb, ref.round().astype(np.uint8))

@@ -156,7 +156,7 @@ def test_the_perceived_checker_tests_the_planned_hand():
         assert checker.hand is HANDS[BACKEND_HANDS[backend]]
         w = 0.03 + checker.open_margin
         checker.update_scene(np.zeros((0, 3)), (T[:3, :3] @ [0.012, w / 2 + 0.005, 0.0]) + T[:3, 3][None], ())
-        assert checker._hand_hits(T, 0.03, 0.0) is blocked
+        assert bool(checker._hands_hit(T[None], 0.03, 0.0)[0]) is blocked
 
 
 def test_replay_and_ros_checkers_take_the_configs_hand():

@@ -62,7 +62,7 @@ class Observation:
         blocks = lambda a: a[:h, :w].reshape(h // step, step, w // step, step, *a.shape[2:])  # noqa: E731
         d = blocks(np.asarray(self.depth, np.float32)).transpose(0, 2, 1, 3).reshape(h // step, w // step, -1)
         depth = _nanmedian_last(d)
-        rgb = blocks(np.asarray(self.rgb, float)).mean(axis=(1, 3)).round().astype(np.uint8)
+        rgb = _block_mean_rgb(np.asarray(self.rgb, np.uint8)[:h, :w], step)
         K = np.array(self.K, dtype=float)
         K[:2] /= step                    # block (u', v') covers u in [u' step, (u' + 1) step): its centre maps
         K[2] = [0.0, 0.0, 1.0]
@@ -100,6 +100,22 @@ class Observation:
             raise InvalidObservationError(
                 "depth has no valid pixel (all NaN/inf/<=0); check the depth stream and its units (metres)")
         return self
+
+
+def _block_mean_rgb(rgb: np.ndarray, step: int) -> np.ndarray:
+    """(H, W, 3) uint8 -> (H / step, W / step, 3) uint8: each step x step block's mean, rounded half to even.
+    Integer sums, rows then columns, on contiguous slices; the same values as a float mean over the blocks."""
+    h, w = rgb.shape[0] // step, rgb.shape[1] // step
+    acc_t = np.uint16 if 255 * step * step <= np.iinfo(np.uint16).max else np.uint32
+    rows = rgb.reshape(h, step, w * step, 3)
+    acc = rows[:, 0].astype(acc_t)
+    for i in range(1, step):
+        acc += rows[:, i]
+    cols = acc.reshape(h, w, step, 3)
+    total = cols[:, :, 0].copy()
+    for j in range(1, step):
+        total += cols[:, :, j]
+    return np.round(total / (step * step)).astype(np.uint8)
 
 
 def _nanmedian_last(d: np.ndarray) -> np.ndarray:

@@ -128,6 +128,7 @@ class PerceivedSceneChecker:
     """
 
     name = "perceived-scene"
+    CHUNK_ELEMENTS = 400_000  #: largest (poses x points) block of the batched hand test
 
     def __init__(self, kinematic: PandaKinematicChecker | None = None, padding: float = 0.002,
                  approach_clearance: float = 0.10, open_margin: float = 0.01,
@@ -157,30 +158,31 @@ class PerceivedSceneChecker:
         self.kinematic.set_occupied_voxels((cells + 0.5) * self.arm_voxel, self.arm_voxel,
                                            ignore_links=(HAND_LINK, *FINGER_LINKS))
 
-    def _wrist_hits(self, T_base_grasp: np.ndarray, points: np.ndarray, approach_clearance: float) -> bool:
-        """Any point (M, 3) in the wrist box: ``wrist_extent`` (x, y, z) behind the palm, swept over the
-        pre-grasp travel (the flange and the last links, which the hand boxes do not cover)."""
+    def _wrist_hits(self, T_base_grasps: np.ndarray, points: np.ndarray, approach_clearance: float) -> np.ndarray:
+        """(G,) any point (M, 3) in the wrist box of each pose (G, 4, 4): ``wrist_extent`` (x, y, z) behind
+        the palm, swept over the pre-grasp travel (the flange and the last links, which the hand boxes
+        do not cover)."""
         if len(points) == 0:
-            return False
-        loc = (points - T_base_grasp[:3, 3]) @ T_base_grasp[:3, :3]
+            return np.zeros(len(T_base_grasps), bool)
+        loc = np.matmul(points[None] - T_base_grasps[:, None, :3, 3], T_base_grasps[:, :3, :3])  # (G, M, 3)
         back = self.hand.palm_start + self.hand.palm_extent[2]
         wx, wy, wz = self.wrist_extent
-        return bool(np.any((np.abs(loc[:, 0]) <= wx / 2) & (np.abs(loc[:, 1]) <= wy / 2) & (loc[:, 2] <= -back)
-                           & (loc[:, 2] >= -back - approach_clearance - wz)))
+        return np.any((np.abs(loc[..., 0]) <= wx / 2) & (np.abs(loc[..., 1]) <= wy / 2) & (loc[..., 2] <= -back)
+                      & (loc[..., 2] >= -back - approach_clearance - wz), axis=1)
 
-    def _hand_hits(self, T_base_grasp: np.ndarray, width: float, approach_clearance: float) -> bool:
+    def _hands_hit(self, T_base_grasps: np.ndarray, width: float, approach_clearance: float) -> np.ndarray:
+        """(G,) whether the hand opened to ``width`` + ``open_margin`` at each pose (G, 4, 4) holds a
+        perceived point: in the wrist box, an obstacle in or between the fingers, a target point in them."""
         opening = min(width + self.open_margin, PANDA_MAX_OPENING)
-        if self._wrist_hits(T_base_grasp, np.concatenate([self._obstacles, self._target]), approach_clearance):
-            return True
-        hit = False
+        hit = self._wrist_hits(T_base_grasps, np.concatenate([self._obstacles, self._target]), approach_clearance)
         if len(self._obstacles):
-            m = points_in_gripper(self._obstacles, T_base_grasp, opening, self.hand, padding=self.padding,
+            m = points_in_gripper(self._obstacles, T_base_grasps, opening, self.hand, padding=self.padding,
                                   approach_clearance=approach_clearance, closing_travel=opening / 2)
-            hit = bool(m["collision"].any() or m["between"].any())
-        if not hit and len(self._target):
-            m = points_in_gripper(self._target, T_base_grasp, opening, self.hand, padding=self.padding,
+            hit |= m["collision"].any(axis=1) | m["between"].any(axis=1)
+        if len(self._target):
+            m = points_in_gripper(self._target, T_base_grasps, opening, self.hand, padding=self.padding,
                                   approach_clearance=approach_clearance)
-            hit = bool(m["collision"].any())
+            hit |= m["collision"].any(axis=1)
         return hit
 
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
@@ -191,13 +193,17 @@ class PerceivedSceneChecker:
         kinematically reachable pose must hold no perceived point."""
         results = self.kinematic.check_camera_poses(T_base_cams)
         T_cam_grasp = invert(self.kinematic.T_hand_cam) @ T_HAND_GRASP
-        for i, res in enumerate(results):
-            if res.ok and self._hand_hits(T_base_cams[i] @ T_cam_grasp, PANDA_MAX_OPENING, 0.0):
-                results[i] = ReachResult(False, "collision", res.pos_err, res.ang_err)
+        ok = np.array([i for i, res in enumerate(results) if res.ok], dtype=int)
+        n = max(1, self.CHUNK_ELEMENTS // max(1, len(self._obstacles) + len(self._target)))
+        for c in range(0, len(ok), n):
+            idx = ok[c:c + n]
+            hits = self._hands_hit(np.asarray(T_base_cams, float)[idx] @ T_cam_grasp, PANDA_MAX_OPENING, 0.0)
+            for i in idx[hits]:
+                results[i] = ReachResult(False, "collision", results[i].pos_err, results[i].ang_err)
         return results
 
     def check_grasp_pose(self, T_base_grasp: np.ndarray, width: float) -> ReachResult:
-        if self._hand_hits(T_base_grasp, width, self.approach_clearance):
+        if self._hands_hit(np.asarray(T_base_grasp, float)[None], width, self.approach_clearance)[0]:
             return ReachResult(False, "collision")
         return self.kinematic.check_grasp_pose(T_base_grasp, width)
 

@@ -59,16 +59,25 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0
     the viewing direction is parallel to it (e.g. looking straight down), base -x (toward the
     robot) is image-up, so the image's down direction points away from the robot.
     """
-    eye = np.asarray(eye, float)
-    z = np.asarray(target, float) - eye
-    n = np.linalg.norm(z)
-    if n < 1e-9:
+    return look_at_many(np.asarray(eye, float).reshape(1, 3), target, up)[0]
+
+
+def look_at_many(eyes: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0)) -> np.ndarray:
+    """:func:`look_at` for eyes (N, 3) and one target (3,): (N, 4, 4), row by row the same floats."""
+    eyes = np.asarray(eyes, float).reshape(-1, 3)
+    z = np.asarray(target, float) - eyes
+    n = np.array([np.linalg.norm(v) for v in z])
+    if np.any(n < 1e-9):
         raise ValueError("look_at: eye and target coincide")
-    z /= n
+    z = z / n[:, None]
     up = np.asarray(up, float)
-    if abs(np.dot(z, up) / np.linalg.norm(up)) > 0.999:
-        up = np.array([-1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(z, up)  # right = forward x up, so that down = forward x right is opposite to up
-    x /= np.linalg.norm(x)
+    ups = np.repeat(up[None], len(z), axis=0)
+    along = np.abs(z @ up / np.linalg.norm(up)) > 0.999
+    ups[along] = np.where(np.abs(z[along, :1]) < 0.9, [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    x = np.cross(z, ups)  # right = forward x up, so that down = forward x right is opposite to up
+    x = x / np.array([np.linalg.norm(v) for v in x])[:, None]
     y = np.cross(z, x)
-    return make_T(np.stack([x, y, z], axis=1), eye)
+    T = np.repeat(np.eye(4)[None], len(z), axis=0)
+    T[:, :3, :3] = np.stack([x, y, z], axis=2)
+    T[:, :3, 3] = eyes
+    return T

@@ -266,7 +266,7 @@ class SingleViewConfig(DictConfig):
     """Scene points farther (m, per axis) than this from the target's bounding box are ignored."""
     min_target_points: int = 30
     """Fewer valid target points than this raise PerceptionError."""
-    chunk_elements: int = 3_000_000
+    chunk_elements: int = 500_000
     """Memory knob: largest (grasps x points) block evaluated at once."""
 
     def __post_init__(self) -> None:

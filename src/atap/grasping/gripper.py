@@ -146,25 +146,20 @@ def hand_collision(x: np.ndarray, y: np.ndarray, z: np.ndarray, half_width, geom
     return inside(b["finger"], ay) | inside(b["base"], ay), inside(b["palm"], y)
 
 
-def hand_box_corners(width, geometry: PandaHandGeometry = PANDA_HAND, padding: float = 0.0,
-                     approach_clearance: float = 0.0) -> np.ndarray:
-    """(G, 40, 3) corners of the five hand boxes in the grasp frame."""
-    boxes = hand_boxes(width, geometry, padding, approach_clearance)
-    sel = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])  # (8, 3): lo/hi per axis
-    out = []
-    for lo, hi in boxes.values():
-        lh = np.stack([lo, hi], axis=1)  # (G, 2, 3)
-        out.append(np.stack([lh[:, sel[:, a], a] for a in range(3)], axis=-1))  # (G, 8, 3)
-    return np.concatenate(out, axis=1)
-
-
 def hand_min_height(T_base_grasp: np.ndarray, width, geometry: PandaHandGeometry = PANDA_HAND,
                     approach_clearance: float = 0.0) -> np.ndarray:
-    """Lowest base-frame z of any hand-box corner: (G,) for T (G, 4, 4), width (G,) (or scalars)."""
+    """Lowest base-frame z of any hand-box corner: (G,) for T (G, 4, 4), width (G,) (or scalars).
+
+    Per box, the lowest corner takes on each axis the bound whose product with the frame's z row is
+    smaller; rounding is monotone, so this equals the minimum over the eight corners' z, summed in
+    numpy ``einsum``'s order (x + z, then + y), with no (G, 40, 3) corner array."""
     T, w, single = _as_batch(T_base_grasp, width)
-    corners = hand_box_corners(w, geometry, 0.0, approach_clearance)  # (G, 24, 3)
-    z = np.einsum("gck,gk->gc", corners, T[:, 2, :3]) + T[:, 2, 3][:, None]
-    zmin = z.min(axis=1)
+    r = T[:, 2, :3]
+    zmin = np.full(len(T), np.inf)
+    for lo, hi in hand_boxes(w, geometry, 0.0, approach_clearance).values():
+        m = np.minimum(lo * r, hi * r)
+        zmin = np.minimum(zmin, (m[:, 0] + m[:, 2]) + m[:, 1])
+    zmin = zmin + T[:, 2, 3]
     return zmin[0] if single else zmin
 
 

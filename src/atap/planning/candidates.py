@@ -9,7 +9,7 @@ from typing import Sequence
 import numpy as np
 
 from atap.geometry.sampling import fibonacci_hemisphere
-from atap.geometry.transforms import look_at
+from atap.geometry.transforms import look_at_many
 from atap.planning.config import PlannerConfig, PlanningInputError
 from atap.robot import ReachabilityChecker, ReachResult, check_camera_poses
 
@@ -43,7 +43,7 @@ def view_candidates(center: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
         raise PlanningInputError(f"center must be a finite (3,) point, got {center!r}")
     dirs = fibonacci_hemisphere(cfg.n_candidates, effective_min_elevation(c, cfg))
     eyes = c + cfg.radius * dirs
-    return np.stack([look_at(e, c) for e in eyes])
+    return look_at_many(eyes, c)
 
 
 def feasible_views(candidates: np.ndarray, checker: ReachabilityChecker
