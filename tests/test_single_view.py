@@ -326,3 +326,63 @@ def test_most_promising_and_best_per_seed_keep_the_best_of_each_seed():
     s = np.array([0.2, 0.7, 0.6, 0.9, 0.1, 0.4])
     np.testing.assert_array_equal(best_per_seed(s, seed_of, 1), [3, 1, 5])   # one per seed, by s
     np.testing.assert_array_equal(best_per_seed(s, seed_of, 2), [3, 1, 2, 5, 4])
+
+
+def _box(extent, centre):
+    m = trimesh.creation.box(extent)
+    m.apply_translation(centre)
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def test_top_down_family_fits_the_hand_into_a_narrow_well():
+    """A 1.2 cm fin in a well 10 cm x 25 cm (walls 25 cm tall): the hand fits only straight down with its
+    palm along the well. No pose tied to the seeds' normals does; the top-down family (``n_top_down``)
+    proposes it."""
+    from synthetic import orbit_pose
+    from atap.geometry.transforms import look_at
+
+    fin = _box([0.03, 0.012, 0.06], [0.45, 0.0, 0.03])
+    walls = ([_box([0.01, 0.26, 0.25], [0.45 + sx * 0.055, 0.0, 0.125]) for sx in (-1, 1)]
+             + [_box([0.12, 0.01, 0.25], [0.45, sy * 0.13, 0.125]) for sy in (-1, 1)])
+    views = [look_at([0.45, 0.0, 0.55], [0.45, 0.0, 0.0], up=(1.0, 0.0, 0.0)),
+             orbit_pose(np.array([0.45, 0.0, 0.03]), np.pi / 2, np.deg2rad(78), 0.5)]
+    frames, P, S, vids = [], [], [], []
+    for i, T in enumerate(views):
+        fr = render(fin, T, walls)
+        frames.append(fr.obs)
+        P.append(apply(T, backproject(fr.obs.depth, fr.obs.K, fr.target)[0]))
+        S.append(apply(T, backproject(fr.obs.depth, fr.obs.K, ~fr.target)[0]))
+        vids.append(np.full(len(P[-1]), i))
+
+    def grasps(n_top_down):
+        gen = SingleViewGraspGenerator(SingleViewConfig(n_top_down=n_top_down))
+        return gen.generate_with_info(np.concatenate(P), np.concatenate(S), np.random.default_rng(0),
+                                      camera_positions=np.array([T[:3, 3] for T in views]),
+                                      view_ids=np.concatenate(vids), frames=frames)
+
+    none, info = grasps(0)
+    assert none == [] and info["n_collision_rejected"] > 0
+    found, _ = grasps(18)
+    assert found
+    best = found[0].T_base_grasp
+    assert best[:3, 2] @ [0.0, 0.0, -1.0] > 0.999, "straight down"
+    assert abs(best[:3, 1] @ [0.0, 1.0, 0.0]) > np.cos(np.deg2rad(10)), "palm along the well"
+    assert found[0].width < 0.012 + 0.012 + 0.006
+
+
+def test_top_down_set_is_straight_down_with_horizontal_closing_axes_over_180_degrees():
+    from atap.grasping.section_geometry import top_down_set
+
+    n = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
+    A, B, head = top_down_set(n, 12)
+    assert A.shape == B.shape == (3, 12, 3) and head.shape == (3, 12)
+    np.testing.assert_allclose(A, np.broadcast_to([0.0, 0.0, -1.0], A.shape))
+    np.testing.assert_allclose(np.linalg.norm(B, axis=2), 1.0)
+    np.testing.assert_allclose(np.einsum("sok,sok->so", A, B), 0.0, atol=1e-12)
+    ang = np.degrees(np.arctan2(B[0, :, 1], B[0, :, 0]))
+    np.testing.assert_allclose(np.diff(ang), 15.0)
+    np.testing.assert_allclose(head, np.repeat([[1.0], [0.0], [0.8]], 12, axis=1))
+    with pytest.raises(ConfigError, match="n_top_down"):
+        SingleViewConfig(n_top_down=-1)
+    with pytest.raises(ConfigError, match="top_down_checks_per_seed"):
+        SingleViewConfig(top_down_checks_per_seed=0)

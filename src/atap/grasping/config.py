@@ -201,6 +201,13 @@ class SingleViewConfig(DictConfig):
     """Approach tilts (deg) away from the seed's inward normal -n; each non-zero tilt at 4 azimuths."""
     n_closing_angles: int = 6
     """Closing axes per approach, evenly spaced over 180° in the plane ⊥ approach."""
+    n_top_down: int = 0
+    """Closing axes (evenly over 180°, horizontal) of a second family of poses at every seed whose approach
+    is straight down, whatever the seed's normal (the top-down grasps of bin picking); 0: none. In a
+    narrow well only such a pose, turned to within a few degrees of the well's long axis, fits the hand."""
+    top_down_checks_per_seed: int = 4
+    """Per seed, the top-down poses with the narrowest cut that go to the collision tests, besides the
+    ``collision_checks_per_seed`` of the normal-relative family."""
     azimuth_frame: str = "world"
     """Where the tilt azimuths and closing angles start: "world" (a world axis ⊥ the seed normal) or
     "local" (the principal axis of the target points within ``local_frame_radius`` of the seed, as
@@ -289,7 +296,8 @@ class SingleViewConfig(DictConfig):
             raise ConfigError(f"tilt_deg={self.tilt_deg!r}: need tilts in [0, 90) degrees, e.g. (0, 35, 70)")
         if not self.depths or any(not (math.isfinite(float(d)) and abs(d) < 0.05) for d in self.depths):
             raise ConfigError(f"depths={self.depths!r}: need finite depths within ±0.05 m")
-        for name, low in (("n_seeds", 1), ("n_closing_angles", 1), ("collision_checks_per_seed", 1), ("support_points_ref", 1), ("max_per_seed", 1),
+        for name, low in (("n_seeds", 1), ("n_closing_angles", 1), ("n_top_down", 0), ("collision_checks_per_seed", 1),
+                          ("top_down_checks_per_seed", 1), ("support_points_ref", 1), ("max_per_seed", 1),
                           ("min_target_points", 2), ("chunk_elements", 1000)):
             _int_at_least(name, getattr(self, name), low)
         w = tuple(self.quality_weights)

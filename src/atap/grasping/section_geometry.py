@@ -52,6 +52,17 @@ def orientation_set(normals: np.ndarray, tilts_deg: Sequence[float], n_closing: 
     return A, B, head
 
 
+def top_down_set(normals: np.ndarray, n_closing: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The top-down family per seed: a (S, n, 3) straight down (base -z), b (S, n, 3) horizontal closing axes
+    evenly over 180°, head (S, n) = |a · n| for the seeds' normals (S, 3) (as :func:`orientation_set`)."""
+    S = len(normals)
+    psi = np.arange(n_closing) * np.pi / n_closing
+    A = np.broadcast_to(np.array([0.0, 0.0, -1.0]), (S, n_closing, 3)).copy()
+    B = np.broadcast_to(np.stack([np.cos(psi), np.sin(psi), np.zeros(n_closing)], axis=1), (S, n_closing, 3)).copy()
+    head = np.repeat(np.abs(np.asarray(normals, float)[:, 2])[:, None], n_closing, axis=1)
+    return A, B, head
+
+
 def principal_axes(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
     """(S, 3) unit principal axis (largest-variance direction) of the points (N, 3) within ``radius``
     of each centre (S, 3): along a handle or a ring's wire. Zero rows where fewer than 3 points are near."""

@@ -51,7 +51,7 @@ from atap.grasping.config import SingleViewConfig
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_collision, hand_min_height
 from atap.grasping.points import as_points
 from atap.grasping.section_geometry import (contact_alignment, cross_section_runs, grasp_coordinates,
-                                           narrowest_share, orientation_set, principal_axes,
+                                           narrowest_share, orientation_set, principal_axes, top_down_set,
                                            table_clamped_depths)
 from atap.grasping.success_model import GraspSuccessModel, feature_matrix, pose_features
 from atap.grasping.types import GraspCandidate
@@ -70,15 +70,18 @@ def seen_free(points: np.ndarray, frames: Sequence | None, eps: float) -> np.nda
 
 class _Poses(NamedTuple):
     """Candidate hand poses, flattened over (seed, orientation, depth), G of them: approach a (G, 3),
-    closing axis b (G, 3), q_head (G,), the seed's point index (G,), the fingertip-pad origin (G, 3)
-    and each pose's index in the full (seed, orientation, depth) grid (G,)."""
+    closing axis b (G, 3), q_head (G,), the seed's point index (G,), the fingertip-pad origin (G, 3),
+    each pose's (seed, approach) group (G,) and depth slot (G,), and whether it is of the top-down
+    family (G,)."""
 
     a: np.ndarray
     b: np.ndarray
     head: np.ndarray
     seed_of: np.ndarray
     origin: np.ndarray
-    index: np.ndarray
+    group: np.ndarray
+    depth_slot: np.ndarray
+    top: np.ndarray
 
 
 def most_promising(live: np.ndarray, pre: np.ndarray, seed_of: np.ndarray, per_seed: int) -> np.ndarray:
@@ -230,7 +233,16 @@ class SingleViewGraspGenerator:
         tangents = (principal_axes(P, P[seeds], cfg.local_frame_radius) if cfg.azimuth_frame == "local"
                     else None)
         A, B, head = orientation_set(seed_normals, cfg.tilt_deg, cfg.n_closing_angles, tangents)
+        n_groups = A.shape[1] // cfg.n_closing_angles          # one group per approach direction
+        og = np.arange(A.shape[1]) // cfg.n_closing_angles
+        if cfg.n_top_down:
+            At, Bt, ht = top_down_set(seed_normals, cfg.n_top_down)
+            A, B, head = np.concatenate([A, At], 1), np.concatenate([B, Bt], 1), np.concatenate([head, ht], 1)
+            og = np.concatenate([og, np.full(cfg.n_top_down, n_groups)])
+            n_groups += 1
         O, D = A.shape[1], len(cfg.depths)
+        group = np.repeat((np.arange(len(seeds))[:, None] * n_groups + og[None]).reshape(-1), D)
+        top = np.repeat(np.tile(og == n_groups - 1 if cfg.n_top_down else np.zeros(O, bool), len(seeds)), D)
         a = np.repeat(A.reshape(-1, 3), D, axis=0)              # flattened over (seed, orientation, depth)
         b = np.repeat(B.reshape(-1, 3), D, axis=0)
         hd = np.repeat(head.reshape(-1), D)
@@ -248,7 +260,7 @@ class SingleViewGraspGenerator:
         info["n_table_pre_rejected"] = int((~up).sum())
         if not up.any():
             return None
-        return _Poses(a[up], b[up], hd[up], seed_of[up], origin[up], np.flatnonzero(up))
+        return _Poses(a[up], b[up], hd[up], seed_of[up], origin[up], group[up], np.flatnonzero(up) % D, top[up])
 
     def _scene_cloud(self, scene_points: np.ndarray | None, P: np.ndarray) -> np.ndarray:
         """(M, 3) the finite scene points near the target's box and above the table, voxelised."""
@@ -276,10 +288,11 @@ class SingleViewGraspGenerator:
         # q_narrow from the part's geometry: every cut with a section, before any collision test
         live = np.flatnonzero(sec_ok)
         q_narrow = np.zeros(len(a))
-        q_narrow[live] = narrowest_share(sec_hi[live] - sec_lo[live],
-                                         poses.index[live] // (cfg.n_closing_angles * len(cfg.depths)),
-                                         poses.index[live] % len(cfg.depths))
-        live = most_promising(live, head + q_narrow, seed_of, cfg.collision_checks_per_seed)
+        q_narrow[live] = narrowest_share(sec_hi[live] - sec_lo[live], poses.group[live], poses.depth_slot[live])
+        top = poses.top[live]
+        live = np.sort(np.concatenate([
+            most_promising(live[~top], head + q_narrow, seed_of, cfg.collision_checks_per_seed),
+            most_promising(live[top], q_narrow, seed_of, cfg.top_down_checks_per_seed)]))
         g = self._collision_free(C, nt, R, o_loc, live, sec_lo, sec_hi, b, normals, n_obs, stats)
         info.update({f"n_{k}_rejected": v for k, v in stats.items()}, t_collision_s=time.perf_counter() - t0)
         if g is None:
