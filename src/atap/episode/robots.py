@@ -192,12 +192,12 @@ class PerceivedSceneChecker:
         """Kinematic check of each camera pose (P, 4, 4), batched; then the fully open hand at a
         kinematically reachable pose must hold no perceived point."""
         results = self.kinematic.check_camera_poses(T_base_cams)
-        T_cam_grasp = invert(self.kinematic.T_hand_cam) @ T_HAND_GRASP
+        T_grasp = np.asarray(T_base_cams, float) @ (invert(self.kinematic.T_hand_cam) @ T_HAND_GRASP)
         ok = np.array([i for i, res in enumerate(results) if res.ok], dtype=int)
         n = max(1, self.CHUNK_ELEMENTS // max(1, len(self._obstacles) + len(self._target)))
         for c in range(0, len(ok), n):
             idx = ok[c:c + n]
-            hits = self._hands_hit(np.asarray(T_base_cams, float)[idx] @ T_cam_grasp, PANDA_MAX_OPENING, 0.0)
+            hits = self._hands_hit(T_grasp[idx], PANDA_MAX_OPENING, 0.0)
             for i in idx[hits]:
                 results[i] = ReachResult(False, "collision", results[i].pos_err, results[i].ang_err)
         return results

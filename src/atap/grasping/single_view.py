@@ -242,7 +242,7 @@ class SingleViewGraspGenerator:
             n_groups += 1
         O, D = A.shape[1], len(cfg.depths)
         group = np.repeat((np.arange(len(seeds))[:, None] * n_groups + og[None]).reshape(-1), D)
-        top = np.repeat(np.tile(og == n_groups - 1 if cfg.n_top_down else np.zeros(O, bool), len(seeds)), D)
+        top = np.repeat(np.tile(np.arange(O) >= O - cfg.n_top_down, len(seeds)), D)   # the family comes last
         a = np.repeat(A.reshape(-1, 3), D, axis=0)              # flattened over (seed, orientation, depth)
         b = np.repeat(B.reshape(-1, 3), D, axis=0)
         hd = np.repeat(head.reshape(-1), D)
