@@ -122,6 +122,21 @@ def test_report_tables_and_plot(results):
     assert comp_atap.endswith("| 20.0 |")
     assert "10 episodes in 60 s wall = 10.00 episodes/min" in comp
 
+    cost = (results / "study_cost.md").read_text()   # 2 variants x 2 tasks x 300 scenes at 10 episodes / 60 s
+    assert "10.00 episodes/min, these 2 variant(s) on 300 scenes per task (1200 episodes) take **≈ 2.0 h** of wall time with 2 worker(s)" \
+        in cost
+    assert "× 1200 ≈ 0.9 worker-hours" in cost       # mean of the 8 timed episodes, 2.625 s
+    assert "2 variant(s) on 7 scene(s) (mug-pour 3, knife-cut 4): 10 episodes in 60 s" in cost
+
+
+def test_study_cost_without_runs(tmp_path):
+    from atap.eval.report import load_rows
+    from atap.eval.study_cost import write_study_cost
+
+    (tmp_path / RESULTS_FILE).write_text(dumps_row(ROWS[0]) + "\n")
+    (path,) = write_study_cost(load_rows(tmp_path), tmp_path, tmp_path, scenes_per_task=10)
+    assert "nothing to project from" in path.read_text() and "≈" not in path.read_text()
+
 
 def test_variants_split_by_config_hash(tmp_path):
     rows = [_row("mug-pour", 0, "atap", fgs=True, o_aff=0.1), _row("mug-pour", 0, "atap", o_aff=0.1, config_hash="cfg1111111")]

@@ -2,7 +2,8 @@
 
 :mod:`atap.eval.report` writes the tables (Table I, occlusion bins, Table II, compute),
 :mod:`atap.eval.failure_report` the failure flow, :mod:`atap.eval.curves` the robustness and
-view-budget curves and :mod:`atap.eval.sensing_targets` the realistic-perception targets.
+view-budget curves, :mod:`atap.eval.sensing_targets` the realistic-perception targets and
+:mod:`atap.eval.study_cost` a full-size study's projected wall time.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from atap.errors import ConfigError
 from atap.eval.curves import write_curves
 from atap.eval.failure_report import write_failure_flow
 from atap.eval.sensing_targets import write_sensing_targets
+from atap.eval.study_cost import write_study_cost
 from atap.eval.report import (RESULTS_FILE, load_rows, write_ablation, write_compute, write_occlusion,
                               write_table)
 
@@ -33,4 +35,5 @@ def write_report(results_dir: str | Path, seeds=None, methods=None) -> list[Path
     written += write_compute(rows, out, results_dir)
     written += write_curves(rows, out, results_dir)
     written += write_sensing_targets(rows, out, results_dir)
+    written += write_study_cost(rows, out, results_dir)
     return written
