@@ -83,3 +83,26 @@ def test_the_checkers_test_the_hand_open_to_width_plus_the_configured_margin():
     narrow.update_scene(cube(T_GRASP[:3, 3], 0.02), side)
     assert narrow.check_grasp_pose(T_GRASP, 0.02).ok
     narrow.update_scene(np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def test_hand_hits_name_what_the_hand_meets_and_the_arm_voxels_can_be_resized(checker):
+    from atap.errors import ConfigError
+
+    target = cube(T_GRASP[:3, 3], 0.02)
+    behind = cube(T_GRASP[:3, 3] + [0.0, 0.0, 0.09])                   # right behind the palm
+    checker.update_scene(target, behind)
+    hits = checker.hand_hits(T_GRASP[None], 0.02, checker.approach_clearance)
+    assert hits["obstacle"][0] and not hits["target"][0]
+    assert checker._hands_hit(T_GRASP[None], 0.02, checker.approach_clearance)[0]
+    checker.update_scene(target, np.zeros((0, 3)))
+    assert not any(h[0] for h in checker.hand_hits(T_GRASP[None], 0.02, 0.0).values())
+    assert checker.hand_hits(T_GRASP[None], 0.001, 0.0)["target"][0]   # a closed hand holds the target
+    world = checker.kinematic._world
+    counts = []
+    for size in (0.02, 0.005):
+        checker.set_arm_voxel(size)
+        counts.append(sum(world.client.getNumJoints(b) + 1 for b in world._occupancy[0]))   # link shapes
+    assert checker.arm_voxel == 0.005 and counts[0] < counts[1]       # the same points, finer cubes
+    with pytest.raises(ConfigError):
+        checker.set_arm_voxel(0.0)
+    assert perceived_checker(arm_voxel=0.004).arm_voxel == 0.004

@@ -386,3 +386,43 @@ def test_top_down_set_is_straight_down_with_horizontal_closing_axes_over_180_deg
         SingleViewConfig(n_top_down=-1)
     with pytest.raises(ConfigError, match="top_down_checks_per_seed"):
         SingleViewConfig(top_down_checks_per_seed=0)
+
+
+def test_focus_rounds_reseed_the_focus_region_until_a_grasp_lies_on_it():
+    """A flat 14 cm plate on the table (no hand pose clears the table there) with a 1.5 cm fin standing on
+    it, the focus on both: one draw of 4 seeds lands on the plate and gives no grasp on the focus; further
+    rounds draw unused focus points until one lies on the fin, and stop at the round that found it. When
+    the first draw already has one, the rounds change nothing."""
+    plate = trimesh.creation.box([0.14, 0.14, 0.004])
+    plate.apply_translation([0.45, 0.0, 0.002])
+    fin = trimesh.creation.box([0.04, 0.015, 0.05])
+    fin.apply_translation([0.45, 0.0, 0.029])
+    mesh = trimesh.util.concatenate([plate, fin])
+    obs, p, s = _view(mesh, orbit_pose(np.array([0.45, 0.0, 0.0]), np.pi / 2, np.deg2rad(60), 0.45))
+    on_fin = cKDTree(trimesh.sample.sample_surface(fin, 4000, seed=0)[0])
+
+    def run(focus, rounds):
+        gen = SingleViewGraspGenerator(SingleViewConfig(n_seeds=4, focus_fraction=1.0, focus_rounds=rounds))
+        return gen.generate_with_info(p, s, np.random.default_rng(0), camera_positions=obs.T_base_cam[None, :3, 3],
+                                      view_ids=np.zeros(len(p), int), frames=[obs], focus_points=focus)
+
+    def n_on(grasps, focus):
+        return sum(bool(np.all(cKDTree(focus).query(g.contacts)[0] <= 0.01)) for g in grasps)
+
+    one, info1 = run(p, 1)
+    assert n_on(one, p) == 0 and info1["n_focus_rounds"] == 1, "the first draw should miss the fin"
+    found, info = run(p, 60)
+    assert info["n_focus_rounds"] > 1 and info["n_seeds"] == 4 * info["n_focus_rounds"]
+    assert n_on(found, p) >= 1
+    assert any(np.all(on_fin.query(g.contacts)[0] <= 0.005) for g in found), "the grasp is on the fin"
+    before, _ = run(p, info["n_focus_rounds"] - 1)
+    assert n_on(before, p) == 0, "the rounds stop at the first that finds one"
+    fin_pts = p[on_fin.query(p)[0] <= 0.002]
+    a, info_a = run(fin_pts, 1)
+    b, info_b = run(fin_pts, 60)
+    assert n_on(a, fin_pts) >= 1 and info_b["n_focus_rounds"] == 1
+    assert [g.T_base_grasp.tolist() for g in a] == [g.T_base_grasp.tolist() for g in b]
+    with pytest.raises(ConfigError):
+        SingleViewConfig(focus_rounds=0)
+    with pytest.raises(ConfigError):
+        SingleViewConfig(focus_gate=-0.01)

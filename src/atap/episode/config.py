@@ -105,6 +105,10 @@ class ATAPConfig(DictConfig):
     """Opening (m) beyond the grasp width at which both checkers (perceived and GT) test the open hand at
     the grasp pose and along the approach. It equals ``execution.open_margin`` (0.02 m), so the checkers
     test the opening that the simulated execution uses; the ``e32d263`` freeze ran with 0.01."""
+    feasibility_arm_voxel: float = 0.01
+    """Cube edge (m) the perceived checker voxelises the observed points into for the arm-link checks (known
+    occupied space, as an OctoMap). A cube fills its whole cell, so a surface grows by up to this much
+    towards the arm; the hand and fingers are checked against the points themselves."""
     scene_target_gap: float = 0.008
     """Observed non-target points within this distance (m) of the target cloud are not grasp obstacles: on a
     real sensor they are the target's own unsegmented rim (mask edges, depth noise). 0 keeps them all."""
@@ -143,6 +147,9 @@ class ATAPConfig(DictConfig):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")
+        v = self.feasibility_arm_voxel
+        if not (isinstance(v, (int, float)) and 0 < v <= 0.1):
+            raise ConfigError(f"ATAPConfig.feasibility_arm_voxel={v!r}: must be a number in (0, 0.1] m (e.g. 0.01)")
 
     def hash(self) -> str:
         """Short stable hash of the effective config (part of a benchmark row's key)."""

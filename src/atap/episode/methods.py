@@ -206,7 +206,8 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
             raise ConfigError(f"world backend {world.cfg.backend!r} has no hand model; known: {sorted(BACKEND_HANDS)}")
         config = config.replace(hand=BACKEND_HANDS[world.cfg.backend])
     if config.feasibility == "perceived" and method not in ORACLE_METHODS:
-        robot = perceived_checker(config.feasibility_open_margin, HANDS[config.planned_hand])
+        robot = perceived_checker(config.feasibility_open_margin, HANDS[config.planned_hand],
+                                  config.feasibility_arm_voxel)
     else:       # the GT checker: an oracle bound's, or a non-oracle method's named option feasibility="gt"
         robot = SimRobot(world, grasp_exclude=(scene.target_id,) if scene is not None else (),
                          open_margin=config.feasibility_open_margin)
@@ -218,12 +219,12 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
 _KINEMATIC = None
 
 
-def perceived_checker(open_margin: float = 0.01, hand: PandaHandGeometry = PANDA_HAND):
-    """A PerceivedSceneChecker (``hand`` tested open to width + ``open_margin``) on this process's
-    object-free Panda world (built once per process)."""
+def perceived_checker(open_margin: float = 0.01, hand: PandaHandGeometry = PANDA_HAND, arm_voxel: float = 0.01):
+    """A PerceivedSceneChecker (``hand`` tested open to width + ``open_margin``, the arm links against
+    ``arm_voxel`` cubes) on this process's object-free Panda world (built once per process)."""
     global _KINEMATIC
     from atap.episode.robots import PandaKinematicChecker, PerceivedSceneChecker
 
     if _KINEMATIC is None:
         _KINEMATIC = PandaKinematicChecker()
-    return PerceivedSceneChecker(_KINEMATIC, open_margin=open_margin, hand=hand)
+    return PerceivedSceneChecker(_KINEMATIC, open_margin=open_margin, arm_voxel=arm_voxel, hand=hand)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from atap.errors import ConfigError
 from atap.geometry.transforms import invert
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, points_in_gripper
 from atap.robot import PANDA_MAX_OPENING, T_HAND_GRASP, ReachResult
@@ -153,10 +154,17 @@ class PerceivedSceneChecker:
         on_robot = (np.linalg.norm(S[:, :2], axis=1) <= radius) & (S[:, 2] <= top)
         self._obstacles = S[(S[:, 2] > 0.005) & ~on_robot]
         self._target = np.asarray(target_points, float).reshape(-1, 3)
+        self.set_arm_voxel(self.arm_voxel)
+
+    def set_arm_voxel(self, size: float) -> None:
+        """Voxelise the perceived scene (obstacles and target) into cubes of edge ``size`` (m) for the arm-link
+        checks (the hand and fingers are checked against the points themselves)."""
+        if not (isinstance(size, (int, float)) and 0 < size <= 0.1):
+            raise ConfigError(f"arm voxel size {size!r}: must be a number in (0, 0.1] m (e.g. 0.01)")
+        self.arm_voxel = size
         occupied = np.concatenate([self._obstacles, self._target])
-        cells = np.unique(np.floor(occupied / self.arm_voxel).astype(np.int64), axis=0)
-        self.kinematic.set_occupied_voxels((cells + 0.5) * self.arm_voxel, self.arm_voxel,
-                                           ignore_links=(HAND_LINK, *FINGER_LINKS))
+        cells = np.unique(np.floor(occupied / size).astype(np.int64), axis=0)
+        self.kinematic.set_occupied_voxels((cells + 0.5) * size, size, ignore_links=(HAND_LINK, *FINGER_LINKS))
 
     def _wrist_hits(self, T_base_grasps: np.ndarray, points: np.ndarray, approach_clearance: float) -> np.ndarray:
         """(G,) any point (M, 3) in the wrist box of each pose (G, 4, 4): ``wrist_extent`` (x, y, z) behind
@@ -170,20 +178,31 @@ class PerceivedSceneChecker:
         return np.any((np.abs(loc[..., 0]) <= wx / 2) & (np.abs(loc[..., 1]) <= wy / 2) & (loc[..., 2] <= -back)
                       & (loc[..., 2] >= -back - approach_clearance - wz), axis=1)
 
-    def _hands_hit(self, T_base_grasps: np.ndarray, width: float, approach_clearance: float) -> np.ndarray:
-        """(G,) whether the hand opened to ``width`` + ``open_margin`` at each pose (G, 4, 4) holds a
-        perceived point: in the wrist box, an obstacle in or between the fingers, a target point in them."""
+    def hand_hits(self, T_base_grasps: np.ndarray, width: float, approach_clearance: float) -> dict[str, np.ndarray]:
+        """Which perceived points the hand opened to ``width`` + ``open_margin`` meets at each pose (G, 4, 4),
+        over the ``approach_clearance`` sweep: (G,) bools "wrist" (any point in the wrist box), "obstacle" (an
+        obstacle in or between the fingers, or in the palm) and "target" (a target point in the fingers or
+        palm)."""
         opening = min(width + self.open_margin, PANDA_MAX_OPENING)
-        hit = self._wrist_hits(T_base_grasps, np.concatenate([self._obstacles, self._target]), approach_clearance)
+        G = len(T_base_grasps)
+        out = {"wrist": self._wrist_hits(T_base_grasps, np.concatenate([self._obstacles, self._target]),
+                                         approach_clearance),
+               "obstacle": np.zeros(G, bool), "target": np.zeros(G, bool)}
         if len(self._obstacles):
             m = points_in_gripper(self._obstacles, T_base_grasps, opening, self.hand, padding=self.padding,
                                   approach_clearance=approach_clearance, closing_travel=opening / 2)
-            hit |= m["collision"].any(axis=1) | m["between"].any(axis=1)
+            out["obstacle"] = m["collision"].any(axis=1) | m["between"].any(axis=1)
         if len(self._target):
             m = points_in_gripper(self._target, T_base_grasps, opening, self.hand, padding=self.padding,
                                   approach_clearance=approach_clearance)
-            hit |= m["collision"].any(axis=1)
-        return hit
+            out["target"] = m["collision"].any(axis=1)
+        return out
+
+    def _hands_hit(self, T_base_grasps: np.ndarray, width: float, approach_clearance: float) -> np.ndarray:
+        """(G,) whether the hand opened to ``width`` + ``open_margin`` at each pose (G, 4, 4) holds a
+        perceived point (any of :meth:`hand_hits`)."""
+        h = self.hand_hits(T_base_grasps, width, approach_clearance)
+        return h["wrist"] | h["obstacle"] | h["target"]
 
     def check_camera_pose(self, T_base_cam: np.ndarray) -> ReachResult:
         return self.check_camera_poses(np.asarray(T_base_cam, float)[None])[0]

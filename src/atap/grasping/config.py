@@ -197,6 +197,16 @@ class SingleViewConfig(DictConfig):
     will be ranked with) when the caller gives them; the rest are drawn from the whole target."""
     focus_radius: float = 0.02
     """Distance (m) from a focus point within which a target point may be a focus seed."""
+    focus_rounds: int = 3
+    """Seeding rounds, at most. While fewer than ``focus_min_grasps`` grasps have every contact within
+    ``focus_gate`` of the focus points, another round draws ``focus_fraction`` × ``n_seeds`` new seeds from
+    the focus region's unused points (where a tight layout admits a few hand poses only, one draw of
+    seeds can miss them all). 1: one draw."""
+    focus_gate: float = 0.01
+    """Distance (m) within which every contact of a grasp lies from the focus points for it to count as
+    on them (the ranking's ``affordance_gate``)."""
+    focus_min_grasps: int = 1
+    """On-focus grasps that end the seeding rounds."""
     tilt_deg: tuple[float, ...] = (0.0, 35.0, 70.0)
     """Approach tilts (deg) away from the seed's inward normal -n; each non-zero tilt at 4 azimuths."""
     n_closing_angles: int = 6
@@ -277,7 +287,7 @@ class SingleViewConfig(DictConfig):
     """Memory knob: largest (grasps x points) block evaluated at once."""
 
     def __post_init__(self) -> None:
-        for name in ("normal_radius", "focus_radius", "bin_size", "gap", "max_opening", "free_eps",
+        for name in ("normal_radius", "focus_radius", "focus_gate", "bin_size", "gap", "max_opening", "free_eps",
                      "scene_crop_radius", "local_frame_radius", "contact_band", "overlap_ref"):
             _positive(name, getattr(self, name))
         for name in ("voxel_size", "width_margin", "min_section", "collision_padding", "approach_clearance",
@@ -298,7 +308,8 @@ class SingleViewConfig(DictConfig):
             raise ConfigError(f"depths={self.depths!r}: need finite depths within ±0.05 m")
         for name, low in (("n_seeds", 1), ("n_closing_angles", 1), ("n_top_down", 0), ("collision_checks_per_seed", 1),
                           ("top_down_checks_per_seed", 1), ("support_points_ref", 1), ("max_per_seed", 1),
-                          ("min_target_points", 2), ("chunk_elements", 1000)):
+                          ("min_target_points", 2), ("chunk_elements", 1000), ("focus_rounds", 1),
+                          ("focus_min_grasps", 1)):
             _int_at_least(name, getattr(self, name), low)
         w = tuple(self.quality_weights)
         if len(w) != 6 or any((not math.isfinite(float(v))) or v < 0 for v in w) or abs(sum(w) - 1.0) > 1e-6:

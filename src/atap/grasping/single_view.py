@@ -50,6 +50,7 @@ from atap.grasping.antipodal import estimate_normals, grasp_frames
 from atap.grasping.config import SingleViewConfig
 from atap.grasping.gripper import PANDA_HAND, PandaHandGeometry, hand_collision, hand_min_height
 from atap.grasping.points import as_points
+from atap.grasping.ranking import on_affordance
 from atap.grasping.section_geometry import (contact_alignment, cross_section_runs, grasp_coordinates,
                                            narrowest_share, orientation_set, principal_axes, top_down_set,
                                            table_clamped_depths)
@@ -138,14 +139,25 @@ class SingleViewGraspGenerator:
                                        view_ids=view_ids, frames=frames, focus_points=focus_points,
                                        imagined_points=imagined_points)[0]
 
+    def _n_focus(self, n_valid: int) -> int:
+        """Focus seeds per round: ``focus_fraction`` of the seeds."""
+        return int(round(self.config.focus_fraction * min(self.config.n_seeds, n_valid)))
+
+    def _focus_region(self, P: np.ndarray, valid: np.ndarray, focus: np.ndarray | None) -> np.ndarray:
+        """The seedable points (indices into P) within ``focus_radius`` of a focus point (F, 3); empty without focus."""
+        cfg = self.config
+        if focus is None or len(focus) == 0 or cfg.focus_fraction == 0:
+            return valid[:0]
+        return valid[cKDTree(focus).query(P[valid], distance_upper_bound=cfg.focus_radius)[0] <= cfg.focus_radius]
+
     def _seeds(self, P: np.ndarray, valid: np.ndarray, focus: np.ndarray | None, rng: np.random.Generator
                ) -> np.ndarray:
         cfg = self.config
         n = min(cfg.n_seeds, len(valid))
         if focus is None or len(focus) == 0 or cfg.focus_fraction == 0:
             return np.sort(rng.choice(valid, size=n, replace=False))
-        near = valid[cKDTree(focus).query(P[valid], distance_upper_bound=cfg.focus_radius)[0] <= cfg.focus_radius]
-        k = min(len(near), int(round(cfg.focus_fraction * n)))
+        near = self._focus_region(P, valid, focus)
+        k = min(len(near), self._n_focus(len(valid)))
         chosen = rng.choice(near, size=k, replace=False) if k else near[:0]
         rest = np.setdiff1d(valid, chosen)
         extra = rng.choice(rest, size=min(n - k, len(rest)), replace=False) if n > k else rest[:0]
@@ -171,28 +183,47 @@ class SingleViewGraspGenerator:
             info.update(n_grasps=0, t_total_s=time.perf_counter() - t0,
                         reason="no observed target point has a usable normal (degenerate cloud)")
             return [], info
-        poses = self._candidate_poses(P, seeds, normals[seeds], info)
-        if poses is None:
-            info.update(n_grasps=0, t_total_s=time.perf_counter() - t0,
-                        reason="every hand pose at the seeds goes below the table plane (part too low)")
-            return [], info
         C = np.concatenate([P, self._scene_cloud(scene_points, P)]).astype(np.float32)
         info["n_collision_points"] = int(len(C))
-        t1 = time.perf_counter()
-        out = self._evaluate(C, len(P), poses, frames, info, n_obs, normals.astype(np.float32))
-        info["t_evaluate_s"] = time.perf_counter() - t1
-        if out is None:
-            info["t_total_s"] = time.perf_counter() - t0
-            return [], info
-        T, width, s, terms, contacts, g_seed = out
-        grasps = [GraspCandidate(T_base_grasp=T[o], width=float(width[o]), quality=float(np.clip(s[o], 0, 1)),
-                                 contacts=contacts[o],
-                                 info={"generator": self.kind, **{k: float(v[o]) for k, v in terms.items()},
-                                       "seed": [round(float(c), 5) for c in P[g_seed[o]]]})
-                  for o in best_per_seed(s, g_seed, cfg.max_per_seed)]
-        info["n_grasps"] = len(grasps)
-        info["t_total_s"] = time.perf_counter() - t0
+        grasps = self._grasps_at(P, seeds, normals, C, frames, info, n_obs)
+        near, rounds = self._focus_region(P, valid, focus), 1
+        while (rounds < cfg.focus_rounds and len(near) and
+               on_affordance(grasps, focus, cfg.focus_gate).sum() < cfg.focus_min_grasps):
+            unused = np.setdiff1d(near, seeds)
+            if len(unused) == 0:
+                break
+            more = np.sort(rng.choice(unused, size=min(len(unused), self._n_focus(len(valid))), replace=False))
+            grasps += self._grasps_at(P, more, normals, C, frames, info, n_obs)
+            seeds, rounds = np.union1d(seeds, more), rounds + 1
+        grasps.sort(key=lambda g: -g.quality)
+        info.update(n_seeds=int(len(seeds)), n_focus_rounds=rounds, n_grasps=len(grasps),
+                    t_total_s=time.perf_counter() - t0)
+        if grasps:
+            info.pop("reason", None)
         return grasps, info
+
+    def _grasps_at(self, P, seeds, normals, C, frames, info, n_obs) -> list[GraspCandidate]:
+        """The grasps anchored at ``seeds`` (S,) of P (N, 3) (normals (N, 3)), up to ``max_per_seed`` each, against
+        the collision points C (M, 3) float32. Adds this round's counts and times to ``info``; sets
+        ``info["reason"]`` when none survives."""
+        cfg, t1 = self.config, time.perf_counter()
+        step: dict[str, Any] = {}
+        poses = self._candidate_poses(P, seeds, normals[seeds], step)
+        out = None if poses is None else self._evaluate(C, len(P), poses, frames, step, n_obs,
+                                                        normals.astype(np.float32))
+        step["t_evaluate_s"] = time.perf_counter() - t1
+        if poses is None:
+            step["reason"] = "every hand pose at the seeds goes below the table plane (part too low)"
+        for k, v in step.items():
+            info[k] = v if isinstance(v, str) else info.get(k, 0) + v
+        if out is None:
+            return []
+        T, width, s, terms, contacts, g_seed = out
+        return [GraspCandidate(T_base_grasp=T[o], width=float(width[o]), quality=float(np.clip(s[o], 0, 1)),
+                               contacts=contacts[o],
+                               info={"generator": self.kind, **{k: float(v[o]) for k, v in terms.items()},
+                                     "seed": [round(float(c), 5) for c in P[g_seed[o]]]})
+                for o in best_per_seed(s, g_seed, cfg.max_per_seed)]
 
     def _target_cloud(self, target_points, camera_positions, view_ids, imagined_points
                       ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, int]:
