@@ -75,7 +75,7 @@ def main() -> None:
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--seeds", type=_seeds, default=_seeds("0-9"))
     ap.add_argument("--method", default="fixed-view", help="whose grasp decision (a perceived-feasibility method)")
-    ap.add_argument("--arm-voxels", default="0.01", help="comma-separated cube sizes (m) of the arm-link check")
+    ap.add_argument("--arm-voxels", default="0.005", help="comma-separated cube sizes (m) of the arm-link check")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="config override")
     ap.add_argument("--scene-cache", default=None, metavar="DIR", help="reuse a benchmark's scene cache")
     ap.add_argument("--out", default=None, metavar="F", help="also write the per-scene lines as JSONL")

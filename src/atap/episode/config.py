@@ -105,10 +105,12 @@ class ATAPConfig(DictConfig):
     """Opening (m) beyond the grasp width at which both checkers (perceived and GT) test the open hand at
     the grasp pose and along the approach. It equals ``execution.open_margin`` (0.02 m), so the checkers
     test the opening that the simulated execution uses; the ``e32d263`` freeze ran with 0.01."""
-    feasibility_arm_voxel: float = 0.01
+    feasibility_arm_voxel: float = 0.005
     """Cube edge (m) the perceived checker voxelises the observed points into for the arm-link checks (known
     occupied space, as an OctoMap). A cube fills its whole cell, so a surface grows by up to this much
-    towards the arm; the hand and fingers are checked against the points themselves."""
+    towards the arm; the hand and fingers are checked against the points themselves. 5 mm (was 1 cm): at
+    1 cm the check rejected the GT grasp in nearly every shaft scene (``docs/results/gt_feasibility_0_29``);
+    at 5 mm the default world's dev episodes were unchanged (``docs/results/arm_voxel5_0_29``)."""
     scene_target_gap: float = 0.008
     """Observed non-target points within this distance (m) of the target cloud are not grasp obstacles: on a
     real sensor they are the target's own unsegmented rim (mask edges, depth noise). 0 keeps them all."""

@@ -219,7 +219,7 @@ def build_method(method: str, config: ATAPConfig, world, scene) -> ATAP:
 _KINEMATIC = None
 
 
-def perceived_checker(open_margin: float = 0.01, hand: PandaHandGeometry = PANDA_HAND, arm_voxel: float = 0.01):
+def perceived_checker(open_margin: float = 0.01, hand: PandaHandGeometry = PANDA_HAND, arm_voxel: float = 0.005):
     """A PerceivedSceneChecker (``hand`` tested open to width + ``open_margin``, the arm links against
     ``arm_voxel`` cubes) on this process's object-free Panda world (built once per process)."""
     global _KINEMATIC

@@ -133,7 +133,7 @@ class PerceivedSceneChecker:
 
     def __init__(self, kinematic: PandaKinematicChecker | None = None, padding: float = 0.002,
                  approach_clearance: float = 0.10, open_margin: float = 0.01,
-                 wrist_extent: tuple[float, float, float] = (0.10, 0.10, 0.12), arm_voxel: float = 0.01,
+                 wrist_extent: tuple[float, float, float] = (0.10, 0.10, 0.12), arm_voxel: float = 0.005,
                  self_filter_margin: float = 0.02, hand: PandaHandGeometry = PANDA_HAND):
         self.kinematic = kinematic if kinematic is not None else PandaKinematicChecker()
         self.hand = hand
