@@ -151,7 +151,7 @@ class ATAPConfig(DictConfig):
                 raise ConfigError(f"ATAPConfig.{name}={v!r}: must be a finite number >= 0 (m)")
         v = self.feasibility_arm_voxel
         if not (isinstance(v, (int, float)) and 0 < v <= 0.1):
-            raise ConfigError(f"ATAPConfig.feasibility_arm_voxel={v!r}: must be a number in (0, 0.1] m (e.g. 0.01)")
+            raise ConfigError(f"ATAPConfig.feasibility_arm_voxel={v!r}: must be a number in (0, 0.1] m (e.g. 0.005)")
 
     def hash(self) -> str:
         """Short stable hash of the effective config (part of a benchmark row's key)."""

@@ -160,7 +160,7 @@ class PerceivedSceneChecker:
         """Voxelise the perceived scene (obstacles and target) into cubes of edge ``size`` (m) for the arm-link
         checks (the hand and fingers are checked against the points themselves)."""
         if not (isinstance(size, (int, float)) and 0 < size <= 0.1):
-            raise ConfigError(f"arm voxel size {size!r}: must be a number in (0, 0.1] m (e.g. 0.01)")
+            raise ConfigError(f"arm voxel size {size!r}: must be a number in (0, 0.1] m (e.g. 0.005)")
         self.arm_voxel = size
         occupied = np.concatenate([self._obstacles, self._target])
         cells = np.unique(np.floor(occupied / size).astype(np.int64), axis=0)

@@ -143,20 +143,21 @@ class SingleViewGraspGenerator:
         """Focus seeds per round: ``focus_fraction`` of the seeds."""
         return int(round(self.config.focus_fraction * min(self.config.n_seeds, n_valid)))
 
-    def _focus_region(self, P: np.ndarray, valid: np.ndarray, focus: np.ndarray | None) -> np.ndarray:
-        """The seedable points (indices into P) within ``focus_radius`` of a focus point (F, 3); empty without focus."""
+    def _focus_region(self, P: np.ndarray, valid: np.ndarray, focus: np.ndarray | None) -> np.ndarray | None:
+        """The seedable points (indices into P) within ``focus_radius`` of a focus point (F, 3); None without
+        focus points (or with ``focus_fraction`` 0)."""
         cfg = self.config
         if focus is None or len(focus) == 0 or cfg.focus_fraction == 0:
-            return valid[:0]
+            return None
         return valid[cKDTree(focus).query(P[valid], distance_upper_bound=cfg.focus_radius)[0] <= cfg.focus_radius]
 
-    def _seeds(self, P: np.ndarray, valid: np.ndarray, focus: np.ndarray | None, rng: np.random.Generator
-               ) -> np.ndarray:
+    def _seeds(self, valid: np.ndarray, near: np.ndarray | None, rng: np.random.Generator) -> np.ndarray:
+        """``n_seeds`` of the seedable points ``valid``: ``focus_fraction`` of them from ``near`` (the focus
+        region, :meth:`_focus_region`; None without focus points), the rest from all."""
         cfg = self.config
         n = min(cfg.n_seeds, len(valid))
-        if focus is None or len(focus) == 0 or cfg.focus_fraction == 0:
+        if near is None:
             return np.sort(rng.choice(valid, size=n, replace=False))
-        near = self._focus_region(P, valid, focus)
         k = min(len(near), self._n_focus(len(valid)))
         chosen = rng.choice(near, size=k, replace=False) if k else near[:0]
         rest = np.setdiff1d(valid, chosen)
@@ -177,7 +178,8 @@ class SingleViewGraspGenerator:
         normals = estimate_normals(P, cfg.normal_radius, 30, cams, vids)
         valid = np.flatnonzero(np.linalg.norm(normals[:n_obs], axis=1) > 0.5)
         focus = None if focus_points is None else np.asarray(focus_points, float).reshape(-1, 3)
-        seeds = self._seeds(P, valid, focus, rng)
+        near = self._focus_region(P, valid, focus)
+        seeds = self._seeds(valid, near, rng)
         info["n_seeds"] = int(len(seeds))
         if len(seeds) == 0:
             info.update(n_grasps=0, t_total_s=time.perf_counter() - t0,
@@ -186,8 +188,8 @@ class SingleViewGraspGenerator:
         C = np.concatenate([P, self._scene_cloud(scene_points, P)]).astype(np.float32)
         info["n_collision_points"] = int(len(C))
         grasps = self._grasps_at(P, seeds, normals, C, frames, info, n_obs)
-        near, rounds = self._focus_region(P, valid, focus), 1
-        while (rounds < cfg.focus_rounds and len(near) and
+        rounds = 1
+        while (near is not None and rounds < cfg.focus_rounds and len(near) and
                on_affordance(grasps, focus, cfg.focus_gate).sum() < cfg.focus_min_grasps):
             unused = np.setdiff1d(near, seeds)
             if len(unused) == 0:
