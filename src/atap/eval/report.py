@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from atap.eval.paper import PAPER_TABLE_I, PAPER_TABLE_II
-from atap.eval.results import RESULTS_FILE, code_label, read_results, read_runs
+from atap.eval.results import RESULTS_FILE, code_label, read_results, read_runs, run_totals
 
 Z95 = 1.959963984540054
 TASK_ORDER = ("mug-pour", "knife-cut", "scissors-cut")
@@ -439,8 +439,7 @@ def write_compute(rows: list[dict], out: Path, results_dir) -> list[Path]:
     rbody = [[str(r.get("started_at")), code_label(r.get("code")), str(r.get("executor")), str(r.get("workers")),
               str(r.get("ran")), str(r.get("skipped")), _num(r.get("wall_s"), 1), _num(r.get("episodes_per_min"), 2),
               "yes" if r.get("complete") else "no"] for r in runs]
-    total_ran = sum(int(r.get("ran") or 0) for r in runs)
-    total_wall = sum(float(r.get("wall_s") or 0.0) for r in runs)
+    total_ran, total_wall = run_totals(runs)
     n_methods = len(variant_order(rows))
     md = ["# Compute\n", _header(rows, results_dir),
           "Per-episode wall times measured inside the worker (seconds): scene = sample_scene, loop = the "

@@ -240,6 +240,11 @@ def append_run_record(out_dir: str | Path, record: dict) -> None:
         w.append(record)
 
 
+def run_totals(runs: list[dict]) -> tuple[int, float]:
+    """(episodes that ran, wall seconds) summed over invocation records (:func:`read_runs`)."""
+    return (sum(int(r.get("ran") or 0) for r in runs), sum(float(r.get("wall_s") or 0.0) for r in runs))
+
+
 def read_runs(out_dir: str | Path) -> list[dict]:
     """Invocation records of runs.jsonl (torn lines skipped)."""
     path = Path(out_dir) / RUNS_FILE

@@ -14,7 +14,7 @@ from collections import Counter
 from pathlib import Path
 
 from atap.eval.report import _header, task_order, variant_order
-from atap.eval.results import read_runs
+from atap.eval.results import read_runs, run_totals
 
 #: Scenes per task of the projected study: the size of the ``test8`` split (issue 33).
 STUDY_SCENES_PER_TASK = 300
@@ -25,8 +25,7 @@ def write_study_cost(rows: list[dict], out: Path, results_dir, scenes_per_task: 
     """Write ``study_cost.md``: the runs' measured rate and the wall time of ``scenes_per_task`` scenes per
     task × the rows' variants at that rate. rows: the report's rows (``load_rows``)."""
     runs = read_runs(results_dir)
-    ran = sum(int(r.get("ran") or 0) for r in runs)
-    wall = sum(float(r.get("wall_s") or 0.0) for r in runs)
+    ran, wall = run_totals(runs)
     workers = sorted({int(r["workers"]) for r in runs if r.get("workers")})
     variants, tasks = variant_order(rows), task_order(rows)
     sample = Counter(t for t, _ in {(r["task"], r["seed"]) for r in rows})

@@ -187,7 +187,8 @@ class SingleViewGraspGenerator:
             return [], info
         C = np.concatenate([P, self._scene_cloud(scene_points, P)]).astype(np.float32)
         info["n_collision_points"] = int(len(C))
-        grasps = self._grasps_at(P, seeds, normals, C, frames, info, n_obs)
+        normals32 = normals.astype(np.float32)
+        grasps = self._grasps_at(P, seeds, normals, normals32, C, frames, info, n_obs)
         rounds = 1
         while (near is not None and rounds < cfg.focus_rounds and len(near) and
                on_affordance(grasps, focus, cfg.focus_gate).sum() < cfg.focus_min_grasps):
@@ -195,7 +196,7 @@ class SingleViewGraspGenerator:
             if len(unused) == 0:
                 break
             more = np.sort(rng.choice(unused, size=min(len(unused), self._n_focus(len(valid))), replace=False))
-            grasps += self._grasps_at(P, more, normals, C, frames, info, n_obs)
+            grasps += self._grasps_at(P, more, normals, normals32, C, frames, info, n_obs)
             seeds, rounds = np.union1d(seeds, more), rounds + 1
         grasps.sort(key=lambda g: -g.quality)
         info.update(n_seeds=int(len(seeds)), n_focus_rounds=rounds, n_grasps=len(grasps),
@@ -204,15 +205,14 @@ class SingleViewGraspGenerator:
             info.pop("reason", None)
         return grasps, info
 
-    def _grasps_at(self, P, seeds, normals, C, frames, info, n_obs) -> list[GraspCandidate]:
-        """The grasps anchored at ``seeds`` (S,) of P (N, 3) (normals (N, 3)), up to ``max_per_seed`` each, against
+    def _grasps_at(self, P, seeds, normals, normals32, C, frames, info, n_obs) -> list[GraspCandidate]:
+        """The grasps anchored at ``seeds`` (S,) of P (N, 3) (normals (N, 3), and as float32), up to ``max_per_seed`` each, against
         the collision points C (M, 3) float32. Adds this round's counts and times to ``info``; sets
         ``info["reason"]`` when none survives."""
         cfg, t1 = self.config, time.perf_counter()
         step: dict[str, Any] = {}
         poses = self._candidate_poses(P, seeds, normals[seeds], step)
-        out = None if poses is None else self._evaluate(C, len(P), poses, frames, step, n_obs,
-                                                        normals.astype(np.float32))
+        out = None if poses is None else self._evaluate(C, len(P), poses, frames, step, n_obs, normals32)
         step["t_evaluate_s"] = time.perf_counter() - t1
         if poses is None:
             step["reason"] = "every hand pose at the seeds goes below the table plane (part too low)"
